@@ -16,10 +16,10 @@ import time
 
 import numpy as np
 
-from inertia_study.coupling.study import study_coupling
-from inertia_study.robots import load_robot
-from inertia_study.study import study_inertia
-from inertia_study.trajectory import Trajectory
+from inertia_study.analysis.coupling.study import study_coupling
+from inertia_study.analysis.statistics import study_inertia
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.trajectory.trajectory import Trajectory
 
 
 def peak_rss_mb() -> float:

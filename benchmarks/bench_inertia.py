@@ -16,11 +16,11 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from inertia_study.backends.pinocchio_crba import pinocchio_configuration
-from inertia_study.inertia import frame_scale, iter_inertia
-from inertia_study.robots import load_robot
-from inertia_study.study import study_inertia
-from inertia_study.trajectory import Trajectory
+from inertia_study.analysis.statistics import study_inertia
+from inertia_study.dynamics.inertia import frame_scale, iter_inertia
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.model.pinocchio_model import pinocchio_configuration
+from inertia_study.trajectory.trajectory import Trajectory
 
 
 def peak_rss_mb() -> float:

@@ -20,12 +20,12 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from inertia_study.algorithms.methods import random_configurations
-from inertia_study.backends import BACKENDS, DEFAULT_METHOD, make_backend
-from inertia_study.backends.pinocchio_crba import pinocchio_configuration
+from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD, make_backend
+from inertia_study.dynamics.inertia import CHUNK_SIZE
+from inertia_study.dynamics.methods import random_configurations
 from inertia_study.errors import InertiaStudyError
-from inertia_study.inertia import CHUNK_SIZE
-from inertia_study.robots import load_robot
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.model.pinocchio_model import pinocchio_configuration
 
 
 def crba_loop(model, Q: np.ndarray, out: np.ndarray) -> None:

@@ -43,7 +43,7 @@ def write_file(path: Path, seconds: float) -> None:
     """A rosbag2-style JointState recording, written in blocks with mcap's writer."""
     from mcap.writer import CompressionType, Writer
 
-    from inertia_study.io.jointstate_cdr import JOINT_STATE, JOINT_STATE_DEFINITION, encode
+    from inertia_study.io.codecs.jointstate_cdr import JOINT_STATE, JOINT_STATE_DEFINITION, encode
 
     rng = np.random.default_rng(0)
     total = int(seconds * RATE)
@@ -67,8 +67,8 @@ def write_file(path: Path, seconds: float) -> None:
 
 def read(path: Path) -> dict:
     """Read ``path`` into a trajectory; timings and peak memory."""
-    from inertia_study.io.jointstate_mcap import read_recording
-    from inertia_study.recording import recording_trajectory
+    from inertia_study.io.readers.jointstate_mcap import read_recording
+    from inertia_study.trajectory.recorded import recording_trajectory
 
     begin = time.perf_counter()
     held = [read_recording(path)]

@@ -31,8 +31,8 @@ AMPLITUDE = 1.2  # [rad]
 
 def ur5_trajectory(samples: int, rate: float):
     """``q = A sin(2 pi f t)`` per axis with exact ``qd``, ``qdd``."""
-    from inertia_study.robots import load_robot
-    from inertia_study.trajectory import Trajectory
+    from inertia_study.io.readers.robots import load_robot
+    from inertia_study.trajectory.trajectory import Trajectory
 
     robot = load_robot("ur5")
     t = np.arange(samples) / rate
@@ -49,15 +49,15 @@ def ur5_trajectory(samples: int, rate: float):
 
 def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
     """One variant in this process; returns its figures."""
+    from inertia_study.analysis.statistics import study_inertia
     from inertia_study.cli.analyze import FRAME_MEANING
-    from inertia_study.io.recordings import (
+    from inertia_study.io.writers.recordings import (
         check_recordings,
         open_recordings,
         recording_attachments,
         run_metadata,
     )
-    from inertia_study.study import study_inertia
-    from inertia_study.trajectory import Trajectory
+    from inertia_study.trajectory.trajectory import Trajectory
 
     samples = int(hours * 3600 * rate)
     robot, motion = ur5_trajectory(samples, rate)

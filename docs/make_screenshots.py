@@ -17,12 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from inertia_study.io.recording_rrd import APPLICATION_ID, TAB_NAMES, RrdRecording
-from inertia_study.io.trajectories import load_trajectory
-from inertia_study.paths import DEFAULT_TRAJECTORY
-from inertia_study.robots import load_robot
-from inertia_study.study import study_inertia
-from inertia_study.trajectory import Trajectory
+from inertia_study.analysis.statistics import study_inertia
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.io.readers.trajectories import load_trajectory
+from inertia_study.io.resources import DEFAULT_TRAJECTORY
+from inertia_study.io.writers.recording_rrd import APPLICATION_ID, TAB_NAMES, RrdRecording
+from inertia_study.trajectory.trajectory import Trajectory
 
 DOCS = Path(__file__).resolve().parent
 WINDOW = "1600x1000"

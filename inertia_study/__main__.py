@@ -1,5 +1,5 @@
 """``python -m inertia_study``."""
 
-from .cli import main
+from inertia_study.cli import main
 
 main()

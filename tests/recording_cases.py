@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from inertia_study.io.recordings import open_recordings
-from inertia_study.robots import load_robot
-from inertia_study.study import study_inertia
-from inertia_study.trajectory import Trajectory
+from inertia_study.analysis.statistics import study_inertia
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.io.writers.recordings import open_recordings
+from inertia_study.trajectory.trajectory import Trajectory
 
 RATE = 200.0  # [Hz]
 DURATION = 2.6  # [s]: three MCAP chunks (< 1 s each), several study chunks
@@ -60,8 +60,8 @@ class FullDisk:
 
 
 def fill_disk_after(monkeypatch, budget: int) -> None:
-    """Make every :class:`~inertia_study.io.outputs.AtomicOutput` run out of space after ``budget`` bytes."""
-    from inertia_study.io import outputs
+    """Make every :class:`~inertia_study.io.writers.outputs.AtomicOutput` run out of space after ``budget`` bytes."""
+    from inertia_study.io.writers import outputs
 
     original = outputs.AtomicOutput.__init__
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from conftest import ROOT, assert_one_line_error, run
 
-from inertia_study.inertia import inertia_matrices
-from inertia_study.io.trajectory_csv import read_csv_trajectory
-from inertia_study.robots import load_robot
+from inertia_study.dynamics.inertia import inertia_matrices
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.io.readers.trajectory_csv import read_csv_trajectory
 
 DEMO = ROOT / "trajectories" / "rl15-demo.csv"
 

@@ -13,9 +13,9 @@ from conftest import ROOT, assert_one_line_error, run, two_link_yaml
 from test_coupling import TWO_LINK
 
 import inertia_study
-from inertia_study.coupling.study import study_coupling
-from inertia_study.io.trajectory_csv import read_csv_trajectory
-from inertia_study.robots import load_robot
+from inertia_study.analysis.coupling.study import study_coupling
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.io.readers.trajectory_csv import read_csv_trajectory
 
 DEMO = ROOT / "trajectories" / "rl15-demo.csv"
 

@@ -9,10 +9,10 @@ import pytest
 from conftest import ROOT
 
 import inertia_study
-from inertia_study.coupling.study import study_coupling
-from inertia_study.design.export import MissingDriveData, build_export
-from inertia_study.design.tuning import TuningError, closed_loop_poles, requested_poles, tune
-from inertia_study.inertia import inertia_matrices
+from inertia_study.analysis.coupling.study import study_coupling
+from inertia_study.control.export import MissingDriveData, build_export
+from inertia_study.control.tuning import TuningError, closed_loop_poles, requested_poles, tune
+from inertia_study.dynamics.inertia import inertia_matrices
 from inertia_study.io.model_json import (
     ModelFormatError,
     model_from_dict,
@@ -20,8 +20,8 @@ from inertia_study.io.model_json import (
     read_model,
     write_model,
 )
-from inertia_study.io.trajectory_csv import read_csv_trajectory
-from inertia_study.robots import load_robot
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.io.readers.trajectory_csv import read_csv_trajectory
 
 ct = pytest.importorskip("control")
 DEMO = ROOT / "trajectories" / "rl15-demo.csv"

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import ROOT, two_link_yaml
 
-from inertia_study.coupling.metrics import (
+from inertia_study.analysis.coupling.metrics import (
     CouplingAccumulator,
     CouplingThresholds,
     ThresholdError,
@@ -16,8 +16,8 @@ from inertia_study.coupling.metrics import (
     normalised_coupling,
     reference_torque,
 )
-from inertia_study.coupling.series import EnvelopeRecorder
-from inertia_study.coupling.simplify import (
+from inertia_study.analysis.coupling.series import EnvelopeRecorder
+from inertia_study.analysis.coupling.simplify import (
     ModelErrorAccumulator,
     PartitionError,
     SimplifiedModel,
@@ -28,11 +28,11 @@ from inertia_study.coupling.simplify import (
     parse_partition,
     recommend,
 )
-from inertia_study.coupling.study import CouplingOptions, study_coupling
-from inertia_study.inertia import inertia_matrices, refer
-from inertia_study.io.trajectory_csv import read_csv_trajectory
-from inertia_study.robots import load_robot
-from inertia_study.trajectory import make_trajectory
+from inertia_study.analysis.coupling.study import CouplingOptions, study_coupling
+from inertia_study.dynamics.inertia import inertia_matrices, refer
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.io.readers.trajectory_csv import read_csv_trajectory
+from inertia_study.trajectory.trajectory import make_trajectory
 
 DEMO = ROOT / "trajectories" / "rl15-demo.csv"
 
@@ -354,7 +354,7 @@ def test_envelope_holds_the_extremes_of_each_bucket(rng):
 
 
 def test_coupling_accumulator_is_a_study_sink(rl15_demo):
-    from inertia_study.study import study_inertia
+    from inertia_study.analysis.statistics import study_inertia
 
     robot, motion = rl15_demo
     sink = CouplingAccumulator(motion.qdd)
@@ -367,7 +367,7 @@ def test_coupling_accumulator_is_a_study_sink(rl15_demo):
 
 
 def test_compiled_definiteness_test_agrees_with_eigenvalues(rng):
-    from inertia_study.coupling.definite import positive_definite
+    from inertia_study.analysis.coupling.definite import positive_definite
 
     A = rng.normal(size=(3000, 5, 5))
     H = A @ A.transpose(0, 2, 1) + rng.uniform(-3.0, 1.0, (3000, 1, 1)) * np.eye(5)

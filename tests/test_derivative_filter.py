@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from inertia_study.trajectory import local_polynomial_derivatives
+from inertia_study.trajectory.trajectory import local_polynomial_derivatives
 
 
 def reference(t, q, half_width, degree):

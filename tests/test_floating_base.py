@@ -9,13 +9,12 @@ import pinocchio as pin
 import pytest
 from typer.testing import CliRunner
 
-from inertia_study.algorithms.random_robot import random_robot, random_tree_model
-from inertia_study.backends import make_backend
-from inertia_study.backends.pinocchio_crba import pinocchio_configuration, rotation_vector_quaternion
+from inertia_study.analysis.floating import composite_inertia, partitions
 from inertia_study.cli import app
-from inertia_study.floating import composite_inertia, partitions
-from inertia_study.io.pinocchio_files import BASE_AXES
-from inertia_study.robots import load_robot
+from inertia_study.dynamics.backends import make_backend
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.model.pinocchio_model import BASE_AXES, pinocchio_configuration, rotation_vector_quaternion
+from inertia_study.model.random_robot import random_robot, random_tree_model
 
 FLOATING = ["crba-batched", "composite-link"]
 
@@ -142,7 +141,7 @@ def test_analyze_with_a_fixed_base_method_is_one_clear_line(solo, tmp_path):
 
 def test_counted_floating_runs_are_the_kernels(solo):
     """The op-counting runs of both floating-base kernels produce their H."""
-    from inertia_study.algorithms.complexity import count_backend
+    from inertia_study.dynamics.complexity import count_backend
 
     q = coordinates(solo, 1, seed=11)
     for method in FLOATING:

@@ -7,12 +7,12 @@ import pinocchio as pin
 import pytest
 from conftest import two_link_yaml
 
-from inertia_study.backends import BACKENDS, make_backend
-from inertia_study.backends.pinocchio_crba import pinocchio_configuration
+from inertia_study.dynamics.backends import BACKENDS, make_backend
+from inertia_study.dynamics.inertia import frame_scale, inertia_matrices, iter_inertia, refer
 from inertia_study.errors import UnsupportedModel
-from inertia_study.inertia import frame_scale, inertia_matrices, iter_inertia, refer
-from inertia_study.io.robot_yaml import load_robot_yaml
-from inertia_study.robots import load_robot
+from inertia_study.io.readers.robot_yaml import load_robot_yaml
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.model.pinocchio_model import pinocchio_configuration
 
 ROBOTS = ["rl15", "puma560", "ur5", "panda"]
 

@@ -11,10 +11,10 @@ from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.writer import Writer
 
 from inertia_study.errors import TrajectoryError
-from inertia_study.io.jointstate_cdr import encode
-from inertia_study.io.jointstate_mcap import read_recording, write_jointstate_mcap
-from inertia_study.recording import recording_trajectory
-from inertia_study.trajectory import make_trajectory
+from inertia_study.io.codecs.jointstate_cdr import encode
+from inertia_study.io.readers.jointstate_mcap import read_recording, write_jointstate_mcap
+from inertia_study.trajectory.recorded import recording_trajectory
+from inertia_study.trajectory.trajectory import make_trajectory
 
 # sensor_msgs/msg/JointState as rosbag2 stores it: the root definition, then each dependency
 # after a line of 80 '=' and 'MSG: pkg/Type' (written out here, independently of the package)

@@ -1,4 +1,4 @@
-"""``inertia-study methods`` and ``op-counts``: thin commands over inertia_study.algorithms.methods."""
+"""``inertia-study methods`` and ``op-counts``: thin commands over inertia_study.dynamics.methods."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from inertia_study.algorithms.methods import compare_methods
 from inertia_study.cli import app
-from inertia_study.robots import load_robot
+from inertia_study.dynamics.methods import compare_methods
+from inertia_study.io.readers.robots import load_robot
 
 
 @pytest.fixture(autouse=True)

@@ -9,8 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from inertia_study.algorithms import opcount
-from inertia_study.algorithms.complexity import (
+from inertia_study.dynamics import opcount
+from inertia_study.dynamics.backends.closedform.derive import derive
+from inertia_study.dynamics.backends.linkframe import link_chain_from_model
+from inertia_study.dynamics.complexity import (
     PUBLISHED,
     count_backend,
     crossover,
@@ -18,9 +20,7 @@ from inertia_study.algorithms.complexity import (
     sample_configuration,
     vibran_model,
 )
-from inertia_study.algorithms.random_robot import random_dh_model
-from inertia_study.backends.closedform.derive import derive
-from inertia_study.backends.linkframe import link_chain_from_model
+from inertia_study.model.random_robot import random_dh_model
 
 NS = range(1, 21)
 
@@ -120,7 +120,7 @@ def test_vibran_h11_has_the_monomials_of_fig_3(tmp_path, monkeypatch):
 
 def test_vibran_symbolic_count_is_static_and_counted(tmp_path, monkeypatch):
     monkeypatch.setenv("INERTIA_STUDY_CACHE", str(tmp_path))
-    from inertia_study.backends import make_backend
+    from inertia_study.dynamics.backends import make_backend
 
     backend = make_backend(vibran_model("generic", alpha2=90.0), "symbolic-numpy")
     counted = backend.count_operations(sample_configuration(6)).total

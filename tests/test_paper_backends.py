@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from inertia_study.algorithms.random_robot import random_dh_model, random_tree_model
-from inertia_study.backends import BACKENDS, make_backend
-from inertia_study.backends.pinocchio_crba import PinocchioCRBA
+from inertia_study.dynamics.backends import BACKENDS, make_backend
+from inertia_study.dynamics.backends.pinocchio_crba import PinocchioCRBA
 from inertia_study.errors import InertiaStudyError, UnsupportedModel
-from inertia_study.robots import load_robot
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.model.random_robot import random_dh_model, random_tree_model
 
 NUMERIC = ["unit-acceleration", "composite-link", "inverse-path", "central-path"]
 TREES = ["unit-acceleration", "composite-link"]

@@ -12,11 +12,11 @@ import pytest
 from conftest import ROOT
 
 from inertia_study.errors import MotionError, ProgramError
-from inertia_study.io.program_yaml import read_program
-from inertia_study.programs import generate_program
-from inertia_study.programs.kinematics import Kinematics
-from inertia_study.programs.profiles import scurve, trapezoid
-from inertia_study.robots import load_robot
+from inertia_study.io.readers.program_yaml import read_program
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.trajectory.programs import generate_program
+from inertia_study.trajectory.programs.kinematics import Kinematics
+from inertia_study.trajectory.programs.profiles import scurve, trapezoid
 
 SHIPPED = sorted((ROOT / "trajectories").glob("*.yaml"))
 
@@ -313,7 +313,7 @@ def test_robot_without_speed_limits_needs_them_in_the_program(tmp_path):
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_shipped_programs_run_continuously_within_limits(path):
-    from inertia_study.io.program_yaml import program_robot
+    from inertia_study.io.readers.program_yaml import program_robot
 
     robot = load_robot(program_robot(path))
     prog = read_program(path, robot)

@@ -23,14 +23,14 @@ from mcap_ros2.writer import Writer
 from recording_cases import fill_disk_after, partial_files, record, sinusoids
 from rerun.chunk import RrdReader
 
-from inertia_study.coupling.metrics import normalised_coupling
-from inertia_study.elements import coupling_pairs, element_names, frame_elements
-from inertia_study.inertia import FRAMES, inertia_matrices
-from inertia_study.io.foxglove_layout import foxglove_layout, layout_path
-from inertia_study.io.jointstate_layout import MESSAGE_DEFINITION, joint_state_layout
-from inertia_study.io.recording_mcap import CHUNK_SECONDS, METADATA_NAME
-from inertia_study.io.recording_topics import recording_topics
-from inertia_study.robots import load_robot
+from inertia_study.analysis.coupling.metrics import normalised_coupling
+from inertia_study.analysis.elements import coupling_pairs, element_names, frame_elements
+from inertia_study.dynamics.inertia import FRAMES, inertia_matrices
+from inertia_study.io.codecs.jointstate_layout import MESSAGE_DEFINITION, joint_state_layout
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.io.writers.foxglove_layout import foxglove_layout, layout_path
+from inertia_study.io.writers.recording_mcap import CHUNK_SECONDS, METADATA_NAME
+from inertia_study.io.writers.recording_topics import recording_topics
 
 RERUN = [sys.executable, "-m", "rerun"]
 
@@ -113,7 +113,7 @@ def test_joint_states_and_time_axis(recorded):
 
 
 def test_the_trajectory_reader_reads_the_joint_states_back(recorded):
-    from inertia_study.io.jointstate_mcap import read_recording
+    from inertia_study.io.readers.jointstate_mcap import read_recording
 
     robot, motion, path, _, _ = recorded
     (series,) = read_recording(path, "/joint_states").series
@@ -227,7 +227,7 @@ def test_metadata_and_attachments_round_trip(tmp_path):
 
 
 def test_a_motion_program_is_attached(tmp_path):
-    from inertia_study.io.recordings import recording_attachments
+    from inertia_study.io.writers.recordings import recording_attachments
 
     program = tmp_path / "cycle.yaml"
     program.write_text("moves: []\n")
@@ -255,9 +255,9 @@ CHILD = textwrap.dedent("""
     sys.path.insert(0, {tests!r})
     from pathlib import Path
     from recording_cases import sinusoids
-    from inertia_study.io.recording_mcap import McapRecording
-    from inertia_study.inertia import iter_inertia
-    from inertia_study.robots import load_robot
+    from inertia_study.io.writers.recording_mcap import McapRecording
+    from inertia_study.dynamics.inertia import iter_inertia
+    from inertia_study.io.readers.robots import load_robot
     robot = load_robot("rl15")
     motion = sinusoids(robot, rate=1000.0, duration=600.0)
     sink = McapRecording(Path({path!r}), robot, motion, metadata={{"case": "killed"}}, chunk_size=500)

@@ -12,11 +12,11 @@ from conftest import assert_one_line_error, run
 from recording_cases import fill_disk_after, record
 from rerun.chunk import RrdReader
 
-from inertia_study.coupling.metrics import normalised_coupling
-from inertia_study.elements import coupling_pairs, element_names
-from inertia_study.inertia import inertia_matrices
+from inertia_study.analysis.coupling.metrics import normalised_coupling
+from inertia_study.analysis.elements import coupling_pairs, element_names
+from inertia_study.dynamics.inertia import inertia_matrices
 from inertia_study.io import viewer
-from inertia_study.io.recording_rrd import (
+from inertia_study.io.writers.recording_rrd import (
     DISPLAY_RATE,
     ENTITY_COUPLING,
     ENTITY_EFFECTIVE_INERTIA,
@@ -27,7 +27,7 @@ from inertia_study.io.recording_rrd import (
     axis_colors,
     display_samples,
 )
-from inertia_study.io.rerun_robot import (
+from inertia_study.io.writers.rerun_robot import (
     ENTITY_ROBOT,
     TRANSFORMS,
     joint_motion,

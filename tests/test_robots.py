@@ -11,10 +11,10 @@ import pytest
 import yaml
 from conftest import ROOT
 
+from inertia_study.dynamics.inertia import inertia_matrices
 from inertia_study.errors import DescriptionError, JointNotFound, RobotNotFound
-from inertia_study.inertia import inertia_matrices
-from inertia_study.io.robot_yaml import load_robot_yaml
-from inertia_study.robots import load_robot
+from inertia_study.io.readers.robot_yaml import load_robot_yaml
+from inertia_study.io.readers.robots import load_robot
 
 RL15 = ROOT / "robots" / "rl15.yaml"
 

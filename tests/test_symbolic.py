@@ -8,15 +8,15 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from inertia_study.algorithms.random_robot import random_dh_model, random_tree_model
-from inertia_study.backends import make_backend
-from inertia_study.backends.closedform import cache
-from inertia_study.backends.closedform.codegen import build, prune
-from inertia_study.backends.closedform.derive import derive
-from inertia_study.backends.linkframe import link_chain_from_model
-from inertia_study.backends.pinocchio_crba import PinocchioCRBA
+from inertia_study.dynamics.backends import make_backend
+from inertia_study.dynamics.backends.closedform.codegen import build, prune
+from inertia_study.dynamics.backends.closedform.derive import derive
+from inertia_study.dynamics.backends.linkframe import link_chain_from_model
+from inertia_study.dynamics.backends.pinocchio_crba import PinocchioCRBA
 from inertia_study.errors import UnsupportedModel
-from inertia_study.robots import load_robot
+from inertia_study.io import closedform_cache as cache
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.model.random_robot import random_dh_model, random_tree_model
 
 RTOL = 1e-12
 

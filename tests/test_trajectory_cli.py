@@ -11,11 +11,11 @@ from conftest import ROOT, assert_one_line_error, run
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from inertia_study.io.program_yaml import read_program
-from inertia_study.io.trajectory_csv import read_csv_trajectory
-from inertia_study.programs import generate_program
-from inertia_study.programs.kinematics import Kinematics
-from inertia_study.robots import load_robot
+from inertia_study.io.readers.program_yaml import read_program
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.io.readers.trajectory_csv import read_csv_trajectory
+from inertia_study.trajectory.programs import generate_program
+from inertia_study.trajectory.programs.kinematics import Kinematics
 
 PROGRAM = """\
 robot: rl15

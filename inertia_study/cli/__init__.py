@@ -14,7 +14,7 @@ from typing import Any
 
 import typer
 
-from ..errors import InertiaStudyError
+from inertia_study.errors import InertiaStudyError
 
 app = typer.Typer(
     name="inertia-study",
@@ -53,7 +53,8 @@ def user_errors(func: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def _register() -> None:
-    from . import analyze, control, methods, robots, trajectory, view  # noqa: F401  (each module adds its commands to ``app``)
+    # each module adds its commands to ``app``
+    from inertia_study.cli import analyze, methods, report, robots, trajectory, view  # noqa: F401
 
 
 _register()

@@ -9,15 +9,24 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from ..backends import BACKENDS, DEFAULT_METHOD
-from ..inertia import FRAMES
-from ..io.textfile import check_writable, write_text_atomic
-from ..paths import DEFAULT_TRAJECTORY
-from ..study import ElementStats, study_inertia
-from ..tables import fmt, matrix_table, table
-from ..units import element_units
-from . import app, user_errors, warn
-from .trajectory_options import End, Fix, Resample, Start, Time, Topic, load_inputs, trajectory_options
+from inertia_study.analysis.statistics import ElementStats, study_inertia
+from inertia_study.cli import app, user_errors, warn
+from inertia_study.cli.trajectory_options import (
+    End,
+    Fix,
+    Resample,
+    Start,
+    Time,
+    Topic,
+    load_inputs,
+    trajectory_options,
+)
+from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD
+from inertia_study.dynamics.inertia import FRAMES
+from inertia_study.io.resources import DEFAULT_TRAJECTORY
+from inertia_study.io.tables import fmt, matrix_table, table
+from inertia_study.io.writers.textfile import check_writable, write_text_atomic
+from inertia_study.model.units import element_units
 
 FRAME_MEANING = {
     "link": "link torque per link acceleration, H",
@@ -76,7 +85,7 @@ def analyze(
         link_stats = record_study(model, motion, path, drives, frame=frame, method=method, mcap=mcap, rrd=rrd,
                                   force=force, command=command_line(ctx))
         if spawn:
-            from ..io.viewer import open_viewer
+            from inertia_study.io.viewer import open_viewer
 
             open_viewer(rrd or mcap)
     stats = link_stats.referred(model.drives.gear_ratio, frame)
@@ -106,7 +115,12 @@ def command_line(ctx: typer.Context) -> str:
 def record_study(model, motion, path: Path, drives: Path | None, *, frame: str, method: str,
                  mcap: Path | None, rrd: Path | None, force: bool, command: str) -> ElementStats:
     """The study with its recordings written by the study's sinks."""
-    from ..io.recordings import check_recordings, open_recordings, recording_attachments, run_metadata
+    from inertia_study.io.writers.recordings import (
+        check_recordings,
+        open_recordings,
+        recording_attachments,
+        run_metadata,
+    )
 
     check_recordings(mcap=mcap, rrd=rrd, inputs=[path, drives, model.source], force=force)
     metadata = run_metadata(model, motion, trajectory_path=path, frame=frame, method=method,
@@ -147,7 +161,7 @@ def summary(robot, motion, stats: ElementStats, method: str) -> dict:
         "diagonal": {key: [float(x) for x in value] for key, value in diagonal.items()},
     }
     if robot.base_dofs:  # floating base: Khalil's partitions A11, A12, A22
-        from ..floating import block_summary
+        from inertia_study.analysis.floating import block_summary
 
         out["base_dofs"] = robot.base_dofs
         out["partitions"] = block_summary(stats, robot.base_dofs, robot.joint_names)
@@ -191,7 +205,7 @@ def report(robot, motion, stats: ElementStats) -> str:
 
 def floating_report(robot, stats: ElementStats) -> list[str]:
     """The partitions of H for a floating base (Khalil, section 7)."""
-    from ..floating import partitions
+    from inertia_study.analysis.floating import partitions
 
     b = robot.base_dofs
     mean, peak = partitions(stats.mean, b), partitions(stats.max_abs, b)

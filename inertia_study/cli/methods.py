@@ -7,8 +7,8 @@ from typing import Annotated
 
 import typer
 
-from ..backends import BACKENDS
-from . import app, user_errors
+from inertia_study.cli import app, user_errors
+from inertia_study.dynamics.backends import BACKENDS
 
 
 def check_methods(methods: list[str] | None) -> list[str] | None:
@@ -28,9 +28,9 @@ def methods(
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a table.")] = False,
 ) -> None:
     """Per backend: agreement with CRBA, products and additions per sample, time per sample."""
-    from ..algorithms.methods import compare_methods
-    from ..robots import load_robot
-    from ..tables import table
+    from inertia_study.dynamics.methods import compare_methods
+    from inertia_study.io.readers.robots import load_robot
+    from inertia_study.io.tables import table
 
     model = load_robot(robot)
     reports = compare_methods(model, samples=samples, methods=check_methods(method))
@@ -53,7 +53,7 @@ def methods(
 
 
 def report_dict(report) -> dict:
-    """A :class:`~inertia_study.algorithms.methods.MethodReport` as plain JSON values (NaN as null)."""
+    """A :class:`~inertia_study.dynamics.methods.MethodReport` as plain JSON values (NaN as null)."""
     out = dict(report.__dict__)
     for key, value in out.items():
         if isinstance(value, float) and value != value:
@@ -71,7 +71,7 @@ def op_counts(
 
     On generic chains N = 1..20, and the closed form of the VIBRAN paper's robot.
     """
-    from ..algorithms.complexity import (
+    from inertia_study.dynamics.complexity import (
         COLUMNS,
         LEGEND,
         VIBRAN_PUBLISHED,
@@ -79,7 +79,7 @@ def op_counts(
         generic_counts,
         vibran_counts,
     )
-    from ..tables import table
+    from inertia_study.io.tables import table
 
     rows = generic_counts(max_joints, symbolic_joints=symbolic_joints)
     labels = [label for label, _, _ in COLUMNS]

@@ -10,12 +10,13 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from ..errors import InertiaStudyError
-from ..io.pinocchio_files import example_robot_names
-from ..robot import RPM, Robot
-from ..robots import load_robot, shipped_drives, shipped_robots
-from ..tables import fmt, table
-from . import app, user_errors
+from inertia_study.cli import app, user_errors
+from inertia_study.errors import InertiaStudyError
+from inertia_study.io.readers.robot_files import example_robot_names
+from inertia_study.io.readers.robots import load_robot, shipped_drives, shipped_robots
+from inertia_study.io.tables import fmt, table
+from inertia_study.model.drives import RPM
+from inertia_study.model.robot import Robot
 
 
 @app.command("robots")

@@ -8,11 +8,8 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from ..errors import OutputError, ProgramError
-from ..paths import DEFAULT_ROBOT
-from ..tables import table
-from . import app, user_errors
-from .trajectory_options import (
+from inertia_study.cli import app, user_errors
+from inertia_study.cli.trajectory_options import (
     End,
     Fix,
     Resample,
@@ -23,6 +20,9 @@ from .trajectory_options import (
     robot_for,
     trajectory_options,
 )
+from inertia_study.errors import OutputError, ProgramError
+from inertia_study.io.resources import DEFAULT_ROBOT
+from inertia_study.io.tables import table
 
 trajectory_app = typer.Typer(
     help="Trajectory sources: generate one from a motion program, show what a file holds.",
@@ -45,9 +45,9 @@ def generate(
     topic: Annotated[str, typer.Option(help="MCAP topic to write.")] = "/joint_states",
 ) -> None:
     """Run a motion program and write its trajectory (exact velocities and accelerations)."""
-    from ..io.program_yaml import read_program
-    from ..programs import generate_program
-    from ..robots import load_robot
+    from inertia_study.io.readers.program_yaml import read_program
+    from inertia_study.io.readers.robots import load_robot
+    from inertia_study.trajectory.programs import generate_program
 
     if output.suffix.lower() not in OUTPUT_SUFFIXES:
         raise OutputError(f"{output}: unsupported output format {output.suffix!r} (use .csv or .mcap)")
@@ -72,10 +72,10 @@ def write_trajectory(path: Path, trajectory, *, topic: str, robot: str) -> None:
     """
     import os
 
-    from ..io.trajectory_csv import write_csv_trajectory
+    from inertia_study.io.readers.trajectory_csv import write_csv_trajectory
 
     if path.suffix.lower() == ".mcap":
-        from ..io.jointstate_mcap import write_jointstate_mcap
+        from inertia_study.io.readers.jointstate_mcap import write_jointstate_mcap
 
         write_jointstate_mcap(path, trajectory, topic=topic, robot=robot)
         return
@@ -114,8 +114,8 @@ def axis_limits_for(path: Path, robot) -> tuple[np.ndarray, np.ndarray]:
     A program's own limits; for other files the robot's speed limits and no acceleration
     limits (NaN).
     """
-    from ..io.program_yaml import is_program, read_program
-    from ..programs.limits import model_velocity_limits
+    from inertia_study.io.readers.program_yaml import is_program, read_program
+    from inertia_study.trajectory.programs.limits import model_velocity_limits
 
     if is_program(path):
         limits = read_program(path, robot).limits

@@ -13,7 +13,7 @@ from typing import Annotated
 
 import typer
 
-from ..io.trajectories import TrajectoryOptions
+from inertia_study.io.readers.trajectories import TrajectoryOptions
 
 Topic = Annotated[str | None, typer.Option(help="MCAP: JointState topic (default: the only one).")]
 Fix = Annotated[list[str] | None, typer.Option(
@@ -56,12 +56,12 @@ def robot_for(trajectory: Path, robot: str | None, default: str) -> str:
     """The robot to load: ``--robot``, else the one a program or a recording names, else ``default``."""
     if robot is not None:
         return robot
-    from ..io.program_yaml import is_program, program_robot
+    from inertia_study.io.readers.program_yaml import is_program, program_robot
 
     if is_program(trajectory) and trajectory.is_file():
         return program_robot(trajectory) or default
     if trajectory.suffix.lower() == ".mcap" and trajectory.is_file():
-        from ..io.jointstate_mcap import recorded_robot
+        from inertia_study.io.readers.jointstate_mcap import recorded_robot
 
         return recorded_robot(trajectory) or default
     return default
@@ -74,12 +74,12 @@ def load_inputs(robot: str | None, trajectory: Path, drives: Path | None, option
     Returns ``(Robot, Trajectory)``. A position outside the joint limits is a warning, or a
     :class:`~inertia_study.errors.TrajectoryError` with ``strict_limits``.
     """
-    from ..errors import TrajectoryError
-    from ..io.trajectories import load_trajectory
-    from ..paths import DEFAULT_ROBOT
-    from ..robots import load_robot
-    from ..trajectory import limit_violations
-    from . import warn
+    from inertia_study.cli import warn
+    from inertia_study.errors import TrajectoryError
+    from inertia_study.io.readers.robots import load_robot
+    from inertia_study.io.readers.trajectories import load_trajectory
+    from inertia_study.io.resources import DEFAULT_ROBOT
+    from inertia_study.trajectory.trajectory import limit_violations
 
     model = load_robot(robot_for(trajectory, robot, DEFAULT_ROBOT), drives=drives)
     motion = load_trajectory(trajectory, model, options)

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from . import app, user_errors
+from inertia_study.cli import app, user_errors
 
 
 @app.command()
@@ -16,7 +16,7 @@ def view(
     file: Annotated[Path, typer.Argument(help="A recording: .rrd (rerun) or .mcap (ROS 2 cdr).")],
 ) -> None:
     """Open an .rrd or .mcap recording in the rerun viewer."""
-    from ..io.viewer import open_viewer
+    from inertia_study.io.viewer import open_viewer
 
     open_viewer(file)
     print(f"opened {file} in the rerun viewer")

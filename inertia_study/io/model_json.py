@@ -4,7 +4,7 @@ The file is one JSON object with ``"format": "inertia-study-model"`` and an inte
 ``"version"``; this module reads version 1 only. Unknown numbers (a rated torque nobody
 gave, an element the mask drops) are ``null``; complex poles are ``[re, im]`` pairs.
 Reading checks the structure here and the numbers with
-:func:`inertia_study.design.export.check_export`, so an edited file that contradicts itself
+:func:`inertia_study.control.export.check_export`, so an edited file that contradicts itself
 is refused with one line naming the field.
 """
 
@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..design.export import (
+from inertia_study.control.export import (
     BOUNDS,
     FORMAT,
     VERSION,
@@ -27,9 +27,9 @@ from ..design.export import (
     SamplePoint,
     check_export,
 )
-from ..design.tuning import Gains
-from ..errors import InertiaStudyError
-from .textfile import write_text_atomic
+from inertia_study.control.tuning import Gains
+from inertia_study.errors import InertiaStudyError
+from inertia_study.io.writers.textfile import write_text_atomic
 
 ELEMENT_KEYS = ("nominal", "min", "max", "mean", "std", "max_abs")
 

@@ -6,7 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from ..errors import InertiaStudyError
+from inertia_study.errors import InertiaStudyError
 
 VIEWABLE = (".rrd", ".rbl", ".mcap")
 

@@ -1,0 +1,203 @@
+"""The coupling study: metrics, flags and validated simplified models along a trajectory.
+
+Two streaming passes over the trajectory, each holding one chunk of H in memory:
+
+1. :func:`inertia_study.analysis.statistics.study_inertia` with a :class:`~inertia_study.analysis.coupling.metrics.CouplingAccumulator`
+   sink: element statistics, normalised couplings, coupling torques;
+2. the simplified models built from pass 1 (flags, nominal diagonal, blocks) and their
+   torque errors, plus the envelope of the plotted elements.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from inertia_study.analysis.coupling.metrics import (
+    REFERENCES,
+    CouplingAccumulator,
+    CouplingFlags,
+    CouplingStats,
+    CouplingThresholds,
+    ReferenceTorque,
+    ThresholdError,
+    VariationThresholds,
+    flag_couplings,
+    reference_torque,
+)
+from inertia_study.analysis.coupling.series import Envelope, EnvelopeRecorder
+from inertia_study.analysis.coupling.simplify import (
+    BUDGET_METRICS,
+    NOMINALS,
+    ModelErrorAccumulator,
+    ModelErrors,
+    SimplifiedModel,
+    block_model,
+    check_budget,
+    check_partition,
+    choose_blocks,
+    constant_model,
+    diagonal_model,
+    full_model,
+    masked_model,
+    recommend,
+)
+from inertia_study.analysis.statistics import ElementStats, study_inertia
+from inertia_study.dynamics.backends import DEFAULT_METHOD
+from inertia_study.dynamics.inertia import CHUNK_SIZE, iter_inertia
+from inertia_study.model.robot import Robot
+from inertia_study.trajectory.trajectory import Trajectory
+
+
+@dataclass(frozen=True)
+class CouplingOptions:
+    """Choices of the coupling study (defaults justified in docs/coupling.md).
+
+    Attributes:
+        thresholds: when a pair is droppable.
+        variation: wording of the diagonal variation.
+        budget: error budget, fraction of each axis' reference torque [-].
+        budget_metric: ``max`` (worst sample) or ``rms`` error against the budget.
+        nominal: ``mean``, ``max`` or ``min`` of H_ii for the constant model.
+        blocks: 0-based partition for the block model; None: from the coupling structure.
+        reference: ``rated`` or ``max`` motor torque, or ``inertial`` (see
+            :func:`~inertia_study.analysis.coupling.metrics.reference_torque`).
+        series: number of largest couplings recorded over time for plots.
+        series_points: at most this many points per recorded series.
+
+    """
+
+    thresholds: CouplingThresholds = field(default_factory=CouplingThresholds)
+    variation: VariationThresholds = field(default_factory=VariationThresholds)
+    budget: float = 0.05
+    budget_metric: str = "max"
+    nominal: str = "mean"
+    blocks: tuple[tuple[int, ...], ...] | None = None
+    reference: str = "rated"
+    series: int = 4
+    series_points: int = 2000
+
+    def __post_init__(self) -> None:
+        check_budget(self.budget)
+        for name, value, choices in (
+            ("nominal", self.nominal, NOMINALS),
+            ("budget metric", self.budget_metric, BUDGET_METRICS),
+            ("reference", self.reference, REFERENCES),
+        ):
+            if value not in choices:
+                raise ThresholdError(name, value, f"one of {', '.join(choices)}")  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class CouplingStudy:
+    """Everything the coupling study found (link-side arrays unless said otherwise).
+
+    Attributes:
+        robot, trajectory: what was studied.
+        method: the inertia backend.
+        elements: element statistics of H, link frame (``referred()`` gives the others).
+        coupling: coupling metrics.
+        reference: the reference torque of every axis.
+        flags: droppable and significant pairs.
+        ratio: ``max/min`` of each diagonal element ``(n,)`` (the same in every frame).
+        variation: the paper's wording for each ratio.
+        models: the simplified models, (a) full first.
+        errors: their torque errors, by model name.
+        recommended: the name of the simplest model within the budget.
+        options: the options used.
+        envelope: the recorded time series (None when ``series`` is 0 and no diagonal kept).
+
+    """
+
+    robot: Robot
+    trajectory: Trajectory
+    method: str
+    elements: ElementStats
+    coupling: CouplingStats
+    reference: ReferenceTorque
+    flags: CouplingFlags
+    ratio: np.ndarray
+    variation: tuple[str, ...]
+    models: tuple[SimplifiedModel, ...]
+    errors: dict[str, ModelErrors]
+    recommended: str
+    options: CouplingOptions
+    envelope: Envelope | None
+
+    def model(self, name: str) -> SimplifiedModel:
+        """The simplified model called ``name``."""
+        return next(m for m in self.models if m.name == name)
+
+    def nominal_diagonal(self, nominal: str | None = None) -> np.ndarray:
+        """``mean``, ``max`` or ``min`` over time of each H_ii (link side) ``(n,)``."""
+        which = nominal or self.options.nominal
+        return np.diag(getattr(self.elements, which)).copy()
+
+
+def build_models(
+    n: int, flags: CouplingFlags, nominal_values: np.ndarray, partition: tuple[tuple[int, ...], ...], nominal: str
+) -> tuple[SimplifiedModel, ...]:
+    """The five models: full, masked, block, diagonal, constant."""
+    return (
+        full_model(n),
+        masked_model(flags.mask),
+        block_model(partition, n),
+        diagonal_model(n),
+        constant_model(nominal_values, nominal),
+    )
+
+
+def plotted_elements(flags: CouplingFlags, count: int) -> list[tuple[int, int]]:
+    """The diagonal and the ``count`` pairs (i < j) with the largest torque share."""
+    n = len(flags.share)
+    rows, cols = np.triu_indices(n, 1)
+    order = np.argsort(-flags.share[rows, cols], kind="stable")[:count]
+    return [(i, i) for i in range(n)] + [(int(rows[k]), int(cols[k])) for k in order]
+
+
+def study_coupling(
+    robot: Robot,
+    trajectory: Trajectory,
+    *,
+    options: CouplingOptions | None = None,
+    method: str = DEFAULT_METHOD,
+    chunk_size: int = CHUNK_SIZE,
+) -> CouplingStudy:
+    """Run both passes of the coupling study along ``trajectory``."""
+    options = options or CouplingOptions()
+    user_blocks = check_partition(options.blocks, robot.n) if options.blocks is not None else None
+    accumulator = CouplingAccumulator(trajectory.qdd)
+    elements = study_inertia(robot, trajectory, method=method, chunk_size=chunk_size, sinks=[accumulator.add])
+    coupling = accumulator.result()
+    reference = reference_torque(robot.drives, coupling.inertial_max, kind=options.reference)
+    flags = flag_couplings(coupling, reference, options.thresholds)
+    nominal_values = np.diag(getattr(elements, options.nominal)).copy()
+    share = coupling.share(reference.values)[options.budget_metric]
+    strong = flags.k_max > options.thresholds.coupling
+    np.fill_diagonal(strong, False)
+    partition = user_blocks or choose_blocks(strong, share, options.budget)
+    models = build_models(robot.n, flags, nominal_values, partition, options.nominal)
+    errors = ModelErrorAccumulator(models, trajectory.qdd)
+    recorder = EnvelopeRecorder(plotted_elements(flags, options.series), trajectory.t, points=options.series_points)
+    for samples, H in iter_inertia(robot, trajectory.q, method=method, chunk_size=chunk_size):
+        errors.add(samples, H)
+        recorder.add(samples, H)
+    results = errors.result()
+    ratio = elements.diagonal()["ratio"]
+    return CouplingStudy(
+        robot=robot,
+        trajectory=trajectory,
+        method=method,
+        elements=elements,
+        coupling=coupling,
+        reference=reference,
+        flags=flags,
+        ratio=ratio,
+        variation=options.variation.classify(ratio),
+        models=models,
+        errors=results,
+        recommended=recommend(models, results, reference.values, options.budget, metric=options.budget_metric),
+        options=options,
+        envelope=recorder.result(),
+    )

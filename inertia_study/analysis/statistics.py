@@ -1,0 +1,128 @@
+"""The RL15 study: statistics of every inertia-matrix element along a trajectory.
+
+Statistics accumulate chunk by chunk in the link frame; because every frame is a constant
+elementwise scaling of H (:func:`inertia_study.dynamics.inertia.frame_scale`), they map exactly onto
+the ``paper`` and ``motor`` frames afterwards.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from inertia_study.dynamics.backends import DEFAULT_METHOD
+from inertia_study.dynamics.inertia import CHUNK_SIZE, frame_scale, iter_inertia
+from inertia_study.model.robot import Robot
+from inertia_study.trajectory.trajectory import Trajectory
+
+ChunkSink = Callable[[slice, np.ndarray], None]
+
+
+@dataclass(frozen=True)
+class ElementStats:
+    """Statistics over time of every element, each an ``(n, n)`` array in one frame.
+
+    Attributes:
+        frame: the frame the values are in.
+        samples: number of samples T.
+        max_abs: ``max_t |h_ij(t)|``.
+        min, max, mean, std: over time.
+        argmax_abs: sample index where ``|h_ij|`` peaks.
+
+    """
+
+    frame: str
+    samples: int
+    max_abs: np.ndarray
+    min: np.ndarray
+    max: np.ndarray
+    mean: np.ndarray
+    std: np.ndarray
+    argmax_abs: np.ndarray
+
+    def diagonal(self) -> dict[str, np.ndarray]:
+        """Per axis: ``min``, ``max`` and ``ratio = max / min`` of the diagonal element."""
+        lo, hi = np.diag(self.min).copy(), np.diag(self.max).copy()
+        return {"min": lo, "max": hi, "ratio": hi / lo}
+
+    def referred(self, gear_ratio: np.ndarray, frame: str) -> ElementStats:
+        """These link-frame statistics in another ``frame`` (exact: a constant scaling)."""
+        scale = frame_scale(gear_ratio, frame)
+        lo, hi = self.min * scale, self.max * scale
+        return ElementStats(
+            frame=frame,
+            samples=self.samples,
+            max_abs=self.max_abs * np.abs(scale),
+            min=np.minimum(lo, hi),
+            max=np.maximum(lo, hi),
+            mean=self.mean * scale,
+            std=self.std * np.abs(scale),
+            argmax_abs=self.argmax_abs,
+        )
+
+
+class _Accumulator:
+    """Running min, max, max |h| (with its sample) and shifted sums for mean and std."""
+
+    def __init__(self, n: int) -> None:
+        self.count = 0
+        self.min = np.full((n, n), np.inf)
+        self.max = np.full((n, n), -np.inf)
+        self.max_abs = np.full((n, n), -1.0)
+        self.argmax_abs = np.zeros((n, n), dtype=np.int64)
+        self.shift: np.ndarray | None = None
+        self.sum = np.zeros((n, n))
+        self.sumsq = np.zeros((n, n))
+
+    def add(self, samples: slice, H: np.ndarray) -> None:
+        if self.shift is None:
+            self.shift = H[0].copy()  # shifting by a typical value keeps sumsq accurate
+        np.minimum(self.min, H.min(axis=0), out=self.min)
+        np.maximum(self.max, H.max(axis=0), out=self.max)
+        absolute = np.abs(H)
+        k = absolute.argmax(axis=0)
+        peak = np.take_along_axis(absolute, k[None], axis=0)[0]
+        better = peak > self.max_abs
+        self.max_abs[better] = peak[better]
+        self.argmax_abs[better] = k[better] + samples.start
+        d = H - self.shift
+        self.sum += d.sum(axis=0)
+        self.sumsq += np.einsum("tij,tij->ij", d, d)
+        self.count += len(H)
+
+    def result(self) -> ElementStats:
+        mean_d = self.sum / self.count
+        var = np.maximum(self.sumsq / self.count - mean_d**2, 0.0)
+        return ElementStats(
+            frame="link",
+            samples=self.count,
+            max_abs=self.max_abs,
+            min=self.min,
+            max=self.max,
+            mean=mean_d + self.shift,
+            std=np.sqrt(var),
+            argmax_abs=self.argmax_abs,
+        )
+
+
+def study_inertia(
+    robot: Robot,
+    trajectory: Trajectory,
+    *,
+    method: str = DEFAULT_METHOD,
+    chunk_size: int = CHUNK_SIZE,
+    sinks: Sequence[ChunkSink] = (),
+) -> ElementStats:
+    """Link-frame statistics of H (rotors included) along ``trajectory``.
+
+    Each sink is called with ``(samples, H)`` for every chunk, in order, so writers can
+    stream the matrices to files while memory stays at one chunk.
+    """
+    accumulator = _Accumulator(robot.n)
+    for samples, H in iter_inertia(robot, trajectory.q, method=method, chunk_size=chunk_size):
+        accumulator.add(samples, H)
+        for sink in sinks:
+            sink(samples, H)
+    return accumulator.result()

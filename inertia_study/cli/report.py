@@ -1,0 +1,200 @@
+"""``inertia-study export`` and ``inertia-study report``: couplings, simplified models, control.
+
+Both run the coupling study (:func:`inertia_study.analysis.coupling.study.study_coupling`) with the
+same options; ``export`` writes MODEL.json for python-control, ``report`` a folder with
+Markdown, HTML and figures. matplotlib and python-control are imported only when used.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from inertia_study.cli import app, user_errors, warn
+from inertia_study.cli.analyze import check_choice
+from inertia_study.cli.trajectory_options import (
+    End,
+    Fix,
+    Resample,
+    Start,
+    Time,
+    Topic,
+    load_inputs,
+    trajectory_options,
+)
+from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD
+from inertia_study.dynamics.inertia import FRAMES
+from inertia_study.io.readers.trajectories import TrajectoryOptions
+from inertia_study.io.resources import DEFAULT_TRAJECTORY
+
+Robot = Annotated[str | None, typer.Option(
+    help="Name in robots/, example-robot-data name, or .yaml/.urdf/.xml path (default: the program's or recording's robot, else rl15).")]
+TrajectoryFile = Annotated[Path, typer.Option(help="Trajectory: .csv, motion program .yaml, or rosbag2 .mcap.")]
+Drives = Annotated[Path | None, typer.Option(help="Drive-train overlay (YAML keyed by joint name).")]
+Method = Annotated[str, typer.Option(help=f"Inertia backend: {', '.join(BACKENDS)}.")]
+TorqueShare = Annotated[float, typer.Option(help="Pair droppable when its coupling torque stays <= this fraction of the rated torque, (0, 1].")]
+Coupling = Annotated[float, typer.Option(help="... and its normalised coupling max |k_ij| <= this, (0, 1].")]
+Budget = Annotated[float, typer.Option(help="Error budget of a simplified model, fraction of the rated torque (> 0).")]
+BudgetOn = Annotated[str, typer.Option(help="Budget on the max or rms torque error.")]
+Nominal = Annotated[str, typer.Option(help="Constant diagonal / nominal inertia: mean, max or min over the trajectory.")]
+Blocks = Annotated[str, typer.Option(help="Block-diagonal model: 'auto' (from the coupling structure) or e.g. 1-3/4-6.")]
+Reference = Annotated[str, typer.Option(help="Reference torque: rated or max motor torque (times |r|), or inertial (peak of H qdd).")]
+BandwidthHz = Annotated[float, typer.Option(help="Closed-loop natural frequency of the per-axis controllers [Hz].")]
+Damping = Annotated[float, typer.Option(help="Damping ratio of the per-axis controllers.")]
+Controller = Annotated[str, typer.Option(help="pd or pid.")]
+StrictLimits = Annotated[bool, typer.Option(help="Positions outside joint limits are an error, not a warning.")]
+
+
+def run_study(robot: str | None, trajectory: Path, drives: Path | None, method: str, strict_limits: bool,
+              reading: TrajectoryOptions, *, needs_drives: bool = False, **choices):
+    """Load the inputs, check the options and run the coupling study."""
+    from inertia_study.analysis.coupling.metrics import CouplingThresholds
+    from inertia_study.analysis.coupling.simplify import parse_partition
+    from inertia_study.analysis.coupling.study import CouplingOptions, study_coupling
+    from inertia_study.control.export import require_drives
+
+    check_choice(method, list(BACKENDS), "--method")
+    thresholds = CouplingThresholds(torque_share=choices.pop("torque_share"), coupling=choices.pop("coupling"))
+    blocks = choices.pop("blocks")
+    options = CouplingOptions(thresholds=thresholds, **choices)  # checks budget, nominal, metric, reference
+    model, motion = load_inputs(robot, trajectory, drives, reading, strict_limits=strict_limits)
+    if needs_drives:
+        require_drives(model)
+    if blocks != "auto":
+        options = replace(options, blocks=parse_partition(blocks, model.n))
+    if not model.drives.any_known:
+        warn(f"robot {model.name!r} has no drive data: r = 1, J_m = 0")
+    study = study_coupling(model, motion, options=options, method=method)
+    fallback = [name for name, basis in zip(model.joint_names, study.reference.basis, strict=True) if basis == "inertial"]
+    if fallback:
+        warn(f"no {options.reference} motor torque for {', '.join(fallback)}: their torque shares and errors are "
+             "relative to the full model's peak inertial torque along the trajectory")
+    return study
+
+
+@app.command("export")
+@user_errors
+def export(
+    output: Annotated[Path, typer.Option("-o", "--output", help="MODEL.json to write.")],
+    robot: Robot = None,
+    trajectory: TrajectoryFile = DEFAULT_TRAJECTORY,
+    drives: Drives = None,
+    frame: Annotated[str, typer.Option(help="motor (torque/angle of each motor; needs drive data) or link.")] = "motor",
+    model: Annotated[str, typer.Option(help="Mask to export: recommended, full, masked, block, diagonal, constant.")] = "recommended",
+    at: Annotated[list[float] | None, typer.Option(help="Time in s of an operating point of the coupled model (repeatable).")] = None,
+    dt: Annotated[float | None, typer.Option(help="Period of the sampled plants in s (default: the trajectory's).")] = None,
+    bandwidth_hz: BandwidthHz = 10.0,
+    damping: Damping = 0.7,
+    controller: Controller = "pd",
+    torque_share: TorqueShare = 0.01,
+    coupling: Coupling = 0.1,
+    budget: Budget = 0.05,
+    budget_on: BudgetOn = "max",
+    nominal: Nominal = "mean",
+    blocks: Blocks = "auto",
+    reference: Reference = "rated",
+    method: Method = DEFAULT_METHOD,
+    strict_limits: StrictLimits = False,
+    topic: Topic = None,
+    fix: Fix = None,
+    time: Time = "auto",
+    resample: Resample = None,
+    start: Start = None,
+    end: End = None,
+) -> None:
+    """Write MODEL.json: the simplified inertia model, per-axis plants and tuned controllers for python-control."""
+    from inertia_study.control.export import EXPORT_FRAMES, build_export
+    from inertia_study.control.tuning import check_request
+    from inertia_study.io.model_json import write_model
+    from inertia_study.io.writers.textfile import check_writable
+
+    check_choice(frame, EXPORT_FRAMES, "--frame")
+    check_writable(output)
+    check_request(2 * np.pi * bandwidth_hz, damping, controller)
+    reading = trajectory_options(topic, fix, time, resample, start, end)
+    study = run_study(robot, trajectory, drives, method, strict_limits, reading, needs_drives=frame == "motor",
+                      torque_share=torque_share, coupling=coupling, budget=budget, budget_metric=budget_on,
+                      nominal=nominal, blocks=blocks, reference=reference)
+    data = build_export(study, frame=frame, at=at, dt=dt, bandwidth=2 * np.pi * bandwidth_hz, damping=damping,
+                        controller=controller, model=model)
+    write_model(output, data)
+    print(f"wrote {output}: {data.n} axes, {data.frame} frame, model {data.models['exported']} "
+          f"({int((data.mask.sum() - data.n) // 2)} coupling pairs kept), {len(data.samples)} operating points; "
+          f"load with inertia_study.load_model({str(output)!r})")
+
+
+@app.command("report")
+@user_errors
+def report(
+    output: Annotated[Path, typer.Option("-o", "--output", help="Report folder to write (replaced if it holds a report).")],
+    robot: Robot = None,
+    trajectory: TrajectoryFile = DEFAULT_TRAJECTORY,
+    drives: Drives = None,
+    frame: Annotated[str, typer.Option(help="Frame of Table 1 and the time plots: link, paper or motor.")] = "paper",
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as one JSON object.")] = False,
+    bandwidth_hz: BandwidthHz = 10.0,
+    damping: Damping = 0.7,
+    controller: Controller = "pd",
+    torque_share: TorqueShare = 0.01,
+    coupling: Coupling = 0.1,
+    budget: Budget = 0.05,
+    budget_on: BudgetOn = "max",
+    nominal: Nominal = "mean",
+    blocks: Blocks = "auto",
+    reference: Reference = "rated",
+    method: Method = DEFAULT_METHOD,
+    strict_limits: StrictLimits = False,
+    topic: Topic = None,
+    fix: Fix = None,
+    time: Time = "auto",
+    resample: Resample = None,
+    start: Start = None,
+    end: End = None,
+) -> None:
+    """Coupling report: Table 1, Fig. 3-style plots, coupling flags, simplified-model errors, pole spread."""
+    from inertia_study.control.tuning import check_request
+    from inertia_study.io.writers.report import build_report, check_report_target, write_report
+
+    check_choice(frame, FRAMES, "--frame")
+    check_report_target(output)
+    check_request(2 * np.pi * bandwidth_hz, damping, controller)
+    reading = trajectory_options(topic, fix, time, resample, start, end)
+    study = run_study(robot, trajectory, drives, method, strict_limits, reading, torque_share=torque_share, coupling=coupling,
+                      budget=budget, budget_metric=budget_on, nominal=nominal, blocks=blocks, reference=reference)
+    result = build_report(study, frame=frame, bandwidth=2 * np.pi * bandwidth_hz, damping=damping, controller=controller)
+    write_report(output, result)
+    if json_out:
+        print(json.dumps(result.summary, indent=1, allow_nan=False))
+    else:
+        model = next(m for m in result.summary["models"] if m["name"] == result.summary["recommended"])
+        print(f"wrote {output}/report.md, report.html, summary.json, figures/; recommended: {model['label']}")
+
+
+@app.command("model")
+@user_errors
+def show_model(
+    path: Annotated[Path, typer.Argument(help="MODEL.json written by `inertia-study export`.")],
+    json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Check MODEL.json and show its per-axis plants, gains, closed-loop poles and margins."""
+    from inertia_study.control.model import load_model, model_overview
+    from inertia_study.io.tables import fmt, table
+
+    overview = model_overview(load_model(path))
+    if json_out:
+        print(json.dumps(overview, indent=1, allow_nan=False))
+        return
+    print(f"{path}: {len(overview['axes'])} axes, {overview['frame']} frame, model {overview['model']}, "
+          f"{overview['controller']} at {overview['bandwidth']:.4g} rad/s, damping {overview['damping']:g}, dt {overview['dt']:.4g} s")
+    rows = []
+    for a in overview["axes"]:
+        rows.append([a["name"], *(fmt(a["inertia"][b]) for b in ("min", "nominal", "max")), fmt(a["kp"]), fmt(a["kd"]),
+                     f"{a['phase_margin']['max']:.1f} .. {a['phase_margin']['min']:.1f}",
+                     f"{a['bandwidth']['max']:.4g} .. {a['bandwidth']['min']:.4g}"])
+    print(table(["axis", "J min", "J nominal", "J max", "kp", "kd", "PM at J max .. min [deg]",
+                 "-3 dB bandwidth at J max .. min [rad/s]"], rows))

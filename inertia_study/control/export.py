@@ -1,0 +1,467 @@
+"""What a control designer takes away from a coupling study: the data of MODEL.json.
+
+:func:`build_export` turns a :class:`~inertia_study.analysis.coupling.study.CouplingStudy` into a
+:class:`ModelExport` (pure: arrays in, a dataclass out); :func:`check_export` verifies that
+one is consistent, whether just built or read back from a file someone may have edited.
+The file format is documented in docs/model-format.md; reading and writing it is
+:mod:`inertia_study.io.model_json`, and python-control objects come from
+:func:`inertia_study.control.model.load_model`.
+
+Frames: ``motor`` (torque and angle of each motor; the diagonal is the effective inertia
+``J_m,i + H_rigid,ii / r_i^2``) or ``link`` (joint torque and angle; needs no drive data).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from inertia_study import __version__
+from inertia_study.control.tuning import CONTROLLERS, Gains, check_request, closed_loop_poles, tune
+from inertia_study.dynamics.inertia import inertia_matrices
+from inertia_study.errors import InertiaStudyError
+
+FORMAT = "inertia-study-model"
+VERSION = 1
+EXPORT_FRAMES = ("motor", "link")
+BOUNDS = ("min", "nominal", "max")
+RTOL = 1e-9  # relative tolerance of the consistency checks (JSON keeps 17 digits)
+
+
+class MissingDriveData(InertiaStudyError, ValueError):
+    """The motor frame was asked for a robot whose drive data is missing."""
+
+    def __init__(self, robot: str, joints: list[str]) -> None:
+        self.joints = joints
+        super().__init__(
+            f"robot {robot!r} has no drive data (gear_ratio, rotor_inertia) for joints {', '.join(joints)}: "
+            "the motor frame needs it; give --drives FILE or use --frame link"
+        )
+
+
+class InconsistentModel(InertiaStudyError, ValueError):
+    """A model whose numbers contradict each other (for example an edited MODEL.json)."""
+
+
+class ExportError(InertiaStudyError, ValueError):
+    """An export request that cannot be met (frame, period, operating point, model name)."""
+
+
+@dataclass(frozen=True)
+class SamplePoint:
+    """The full inertia matrix at one sample of the trajectory, in the export frame.
+
+    Attributes:
+        index: sample index in the trajectory.
+        t: its time [s].
+        reason: why it was chosen (``"max |k_23|"``, ``"min h_11"``, ``"requested"``).
+        q: joint positions ``(n,)``.
+        inertia: ``(n, n)`` symmetric positive definite.
+
+    """
+
+    index: int
+    t: float
+    reason: str
+    q: np.ndarray
+    inertia: np.ndarray
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """Per-axis controllers tuned on the nominal inertia (:mod:`inertia_study.control.tuning`).
+
+    Attributes:
+        kind: ``pd`` or ``pid``.
+        bandwidth: natural frequency of the placed pair [rad/s].
+        damping: its damping ratio [-].
+        integral_ratio: PID real pole at ``-integral_ratio * bandwidth``.
+        gains: one :class:`~inertia_study.control.tuning.Gains` per axis.
+        poles: closed-loop poles per bound (``min``, ``nominal``, ``max`` inertia), a list
+            of ``(n,)``-long lists of complex arrays.
+
+    """
+
+    kind: str
+    bandwidth: float
+    damping: float
+    integral_ratio: float
+    gains: tuple[Gains, ...]
+    poles: dict[str, tuple[np.ndarray, ...]]
+
+
+@dataclass(frozen=True)
+class ModelExport:
+    """Everything in MODEL.json (docs/model-format.md), SI units, in ``frame``.
+
+    Attributes:
+        frame: ``motor`` or ``link``.
+        joint_names, joint_types: the axes, in model order.
+        mask: ``(n, n)`` bool, the elements kept by the exported simplified model.
+        elements: ``nominal``, ``min``, ``max``, ``mean``, ``std``, ``max_abs`` of every
+            element over the trajectory, ``(n, n)`` each, NaN where the mask drops it.
+        nominal: which statistic ``nominal`` is (``mean``, ``max`` or ``min``).
+        gear_ratio, rotor_inertia: ``(n,)`` [-], [kg m^2 motor side].
+        viscous: ``(n,)`` viscous friction in the frame [N m s/rad].
+        rated_torque: ``(n,)`` motor rated torque [N m], NaN when unknown.
+        reference_torque: ``(n,)`` link-side reference torque [N m]; ``reference_basis`` per axis.
+        ratio, variation: ``max/min`` of each diagonal element and its wording.
+        thresholds: the coupling thresholds, budget and options used.
+        models: per simplified model its errors, plus ``recommended`` and ``blocks``.
+        dt, dt_source: sample period of the sampled plants [s] and where it came from.
+        samples: the coupled model's operating points.
+        controller: the tuned per-axis controllers.
+        source: the run: robot, files, samples, duration, method, tool version.
+        units: unit strings of the quantities.
+
+    """
+
+    frame: str
+    joint_names: tuple[str, ...]
+    joint_types: tuple[str, ...]
+    mask: np.ndarray
+    elements: dict[str, np.ndarray]
+    nominal: str
+    gear_ratio: np.ndarray
+    rotor_inertia: np.ndarray
+    viscous: np.ndarray
+    rated_torque: np.ndarray
+    reference_torque: np.ndarray
+    reference_basis: tuple[str, ...]
+    ratio: np.ndarray
+    variation: tuple[str, ...]
+    thresholds: dict
+    models: dict
+    dt: float
+    dt_source: str
+    samples: tuple[SamplePoint, ...]
+    controller: ControllerSpec
+    source: dict
+    units: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        """Number of axes."""
+        return len(self.joint_names)
+
+    def inertia(self, bound: str) -> np.ndarray:
+        """Per axis the ``min``, ``nominal`` or ``max`` diagonal element ``(n,)`` (effective inertia)."""
+        return np.diag(self.elements[bound]).copy()
+
+
+def require_drives(robot) -> None:
+    """Raise :class:`MissingDriveData` unless every axis of ``robot`` has drive data."""
+    missing = [name for name, known in zip(robot.joint_names, robot.drives.known, strict=True) if not known]
+    if missing:
+        raise MissingDriveData(robot.name, missing)
+
+
+def chosen_samples(study, at: list[float] | None = None) -> list[tuple[int, str]]:
+    """Operating points ``(sample, reason)`` for the coupled model.
+
+    The samples nearest the times ``at`` [s]; by default the sample of the strongest
+    normalised coupling and those of every axis' smallest and largest inertia.
+    """
+    t = study.trajectory.t
+    if at:
+        bad = [x for x in at if not (t[0] <= x <= t[-1])]
+        if bad:
+            raise ExportError(f"--at {bad[0]!r} s lies outside the trajectory ({t[0]:.6g} .. {t[-1]:.6g} s)")
+        return [(int(np.abs(t - x).argmin()), f"requested t = {x:.6g} s") for x in at]
+    k = study.coupling.k
+    off = k.max_abs - np.eye(len(k.max_abs))
+    i, j = np.unravel_index(int(np.argmax(off)), off.shape)
+    picks = [(int(k.argmax_abs[i, j]), f"max |k_{i + 1}{j + 1}|")] if len(off) > 1 else []
+    varying = study.ratio > 1.0 + 1e-9  # a constant inertia has no meaningful extreme sample
+    for axis in np.flatnonzero(varying):
+        picks.append((int(study.coupling.diagonal_argmin[axis]), f"min h_{axis + 1}{axis + 1}"))
+        picks.append((int(study.elements.argmax_abs[axis, axis]), f"max h_{axis + 1}{axis + 1}"))
+    merged: dict[int, list[str]] = {}
+    for index, reason in picks:
+        merged.setdefault(index, []).append(reason)
+    return [(index, ", ".join(reasons)) for index, reasons in sorted(merged.items())]
+
+
+def frame_statistics(study, frame: str, mask: np.ndarray, nominal: str) -> dict[str, np.ndarray]:
+    """Element statistics in ``frame`` with NaN where ``mask`` drops the element."""
+    stats = study.elements.referred(study.robot.drives.gear_ratio, frame)
+    values = {key: getattr(stats, key).copy() for key in ("min", "max", "mean", "std", "max_abs")}
+    values["nominal"] = values[nominal].copy()
+    for array in values.values():
+        array[~mask] = np.nan
+    return values
+
+
+def tune_axes(inertia: dict[str, np.ndarray], viscous: np.ndarray, *, bandwidth: float, damping: float,
+              controller: str, integral_ratio: float) -> ControllerSpec:
+    """Tune every axis on its nominal inertia; poles at the min, nominal and max inertia."""
+    gains = tuple(
+        tune(inertia["nominal"][i], viscous[i], bandwidth=bandwidth, damping=damping,
+             controller=controller, integral_ratio=integral_ratio)
+        for i in range(len(viscous))
+    )
+    poles = {
+        bound: tuple(closed_loop_poles(inertia[bound][i], viscous[i], gains[i], controller) for i in range(len(viscous)))
+        for bound in BOUNDS
+    }
+    return ControllerSpec(controller, float(bandwidth), float(damping), float(integral_ratio), gains, poles)
+
+
+def build_export(
+    study,
+    *,
+    frame: str = "motor",
+    at: list[float] | None = None,
+    dt: float | None = None,
+    bandwidth: float = 2 * np.pi * 10.0,
+    damping: float = 0.7,
+    controller: str = "pd",
+    integral_ratio: float = 1.0,
+    model: str = "recommended",
+) -> ModelExport:
+    """The MODEL.json contents for ``study`` (a :class:`~inertia_study.analysis.coupling.study.CouplingStudy`).
+
+    Args:
+        frame: ``motor`` (needs drive data on every axis) or ``link``.
+        at: times [s] of the coupled model's operating points (default: :func:`chosen_samples`).
+        dt: period of the sampled plants [s] (default: the trajectory's median period).
+        study: the coupling study.
+        bandwidth: natural frequency of the placed closed-loop pair [rad/s].
+        damping: damping ratio of the pair [-].
+        controller: ``pd`` or ``pid``.
+        integral_ratio: the PID's real pole at ``-integral_ratio * bandwidth``.
+        model: the simplified model whose mask is exported (``recommended`` or a model name).
+
+    """
+    robot, trajectory, options = study.robot, study.trajectory, study.options
+    if frame not in EXPORT_FRAMES:
+        raise ExportError(f"export frame must be one of {', '.join(EXPORT_FRAMES)}, found {frame!r}")
+    if frame == "motor":
+        require_drives(robot)
+    check_request(bandwidth, damping, controller, integral_ratio)
+    period = trajectory.period if dt is None else float(dt)
+    if not (np.isfinite(period) and period > 0):
+        raise ExportError(f"--dt must be > 0 s, found {dt!r}")
+    drives = robot.drives
+    r = drives.gear_ratio
+    chosen = study.recommended if model == "recommended" else model
+    names = [m.name for m in study.models]
+    if chosen not in names:
+        raise ExportError(f"model must be 'recommended' or one of {', '.join(names)}, found {model!r}")
+    mask = study.model(chosen).mask.copy()
+    elements = frame_statistics(study, frame, mask, options.nominal)
+    viscous = drives.viscous.copy() if frame == "motor" else drives.viscous * r**2
+    inertia = {bound: np.diag(elements[bound]).copy() for bound in BOUNDS}
+    picks = chosen_samples(study, at)
+    index = np.array([k for k, _ in picks], dtype=np.int64)
+    matrices = inertia_matrices(robot, trajectory.q[index], frame=frame, method=study.method)
+    return ModelExport(
+        frame=frame,
+        joint_names=robot.joint_names,
+        joint_types=robot.joint_types,
+        mask=mask,
+        elements=elements,
+        nominal=options.nominal,
+        gear_ratio=r.copy(),
+        rotor_inertia=drives.rotor_inertia.copy(),
+        viscous=viscous,
+        rated_torque=drives.rated_torque.copy(),
+        reference_torque=study.reference.values.copy(),
+        reference_basis=study.reference.basis,
+        ratio=study.ratio.copy(),
+        variation=study.variation,
+        thresholds=thresholds_dict(options),
+        models={**models_dict(study), "exported": chosen},
+        dt=period,
+        dt_source="trajectory median period" if dt is None else "--dt",
+        samples=tuple(
+            SamplePoint(int(k), float(trajectory.t[k]), reason, trajectory.q[k].copy(), matrices[m])
+            for m, (k, reason) in enumerate(picks)
+        ),
+        controller=tune_axes(inertia, viscous, bandwidth=bandwidth, damping=damping,
+                             controller=controller, integral_ratio=integral_ratio),
+        source=source_dict(study),
+        units=units_dict(frame, robot.joint_types),
+    )
+
+
+def thresholds_dict(options) -> dict:
+    """The options of the study that decided the model, JSON-ready."""
+    return {
+        "torque_share": options.thresholds.torque_share,
+        "coupling": options.thresholds.coupling,
+        "error_budget": options.budget,
+        "budget_metric": options.budget_metric,
+        "reference": options.reference,
+        "variation": {"somewhat": options.variation.somewhat, "significantly": options.variation.significantly},
+    }
+
+
+def models_dict(study) -> dict:
+    """Per simplified model its errors in % of the reference torque, and the recommendation."""
+    ref = study.reference.values
+    errors = {}
+    for model in study.models:
+        e = study.errors[model.name]
+        errors[model.name] = {
+            "label": model.label,
+            "kept_pairs": model.kept_pairs,
+            "max_percent": [float(x) for x in 100 * e.max / ref],
+            "rms_percent": [float(x) for x in 100 * e.rms / ref],
+            "pd_failures": e.pd_failures,
+        }
+    blocks = study.model("block").blocks
+    return {"recommended": study.recommended, "blocks": [[i + 1 for i in b] for b in blocks], "errors": errors}
+
+
+def source_dict(study) -> dict:
+    """Where the numbers came from."""
+    robot, trajectory = study.robot, study.trajectory
+    return {
+        "robot": robot.name,
+        "robot_source": str(robot.source) if robot.source else None,
+        "drives_source": robot.drives.source,
+        "trajectory": trajectory.source,
+        "derivatives": trajectory.derivatives,
+        "samples": trajectory.samples,
+        "duration_s": trajectory.duration,
+        "period_s": trajectory.period,
+        "method": study.method,
+        "tool": f"inertia-study {__version__}",
+    }
+
+
+def units_dict(frame: str, joint_types: tuple[str, ...]) -> dict:
+    """Units of the exported quantities (a prismatic axis in the link frame is in m and N)."""
+    prismatic = frame == "link" and "prismatic" in joint_types
+    return {
+        "time": "s",
+        "angle": "rad (m for prismatic axes in the link frame)" if prismatic else "rad",
+        "torque": "N m (N for prismatic axes in the link frame)" if prismatic else "N m",
+        "inertia": "kg m^2 (kg m, kg with prismatic axes in the link frame)" if prismatic else "kg m^2",
+        "viscous": "N m s/rad",
+        "rotor_inertia": "kg m^2 (motor side)",
+        "reference_torque": "N m (link side)",
+        "bandwidth": "rad/s",
+    }
+
+
+def _close(a, b) -> bool:
+    """Equal to :data:`RTOL`, relative to the largest magnitude in ``b``."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    scale = float(np.abs(b).max()) if b.size else 0.0
+    return a.shape == b.shape and bool(np.allclose(a, b, rtol=RTOL, atol=RTOL * scale))
+
+
+def check_export(model: ModelExport) -> None:
+    """Raise :class:`InconsistentModel` naming the first contradiction in ``model``."""
+    n = model.n
+    fail = InconsistentModel
+    if model.frame not in EXPORT_FRAMES:
+        raise fail(f"frame must be one of {', '.join(EXPORT_FRAMES)}, found {model.frame!r}")
+    _check_shapes(model)
+    mask = model.mask
+    if not np.array_equal(mask, mask.T) or not mask.diagonal().all():
+        raise fail("mask must be symmetric with every diagonal element kept")
+    for key, values in model.elements.items():
+        if np.isnan(values[mask]).any() or not np.isnan(values[~mask]).all():
+            raise fail(f"elements.{key} must have a number exactly where the mask keeps the element")
+    lo, nom, hi = (model.elements[k] for k in BOUNDS)
+    slack = RTOL * np.nanmax(np.abs(hi))
+    for i, j in zip(*np.nonzero(mask), strict=True):
+        if not (lo[i, j] - slack <= nom[i, j] <= hi[i, j] + slack):
+            raise fail(f"element ({i + 1}, {j + 1}): nominal {nom[i, j]!r} is not within [min {lo[i, j]!r}, max {hi[i, j]!r}]")
+    if not _close(nom[mask], model.elements[model.nominal][mask]):
+        raise fail(f"elements.nominal differs from elements.{model.nominal} (nominal = {model.nominal!r})")
+    _check_axes(model)
+    _check_samples(model)
+    _check_controller(model)
+    if not (np.isfinite(model.dt) and model.dt > 0):
+        raise fail(f"dt must be > 0 s, found {model.dt!r}")
+    if len(model.variation) != n:
+        raise fail(f"variation must have {n} entries")
+
+
+def _check_shapes(model: ModelExport) -> None:
+    n = model.n
+    if n < 1 or len(model.joint_types) != n or len(set(model.joint_names)) != n:
+        raise InconsistentModel("joint_names must be distinct and match joint_types in number")
+    arrays = {"mask": model.mask, **{f"elements.{k}": v for k, v in model.elements.items()}}
+    for name, array in arrays.items():
+        if np.shape(array) != (n, n):
+            raise InconsistentModel(f"{name} must be {n} x {n} (one row per joint), found {np.shape(array)}")
+    for name in ("gear_ratio", "rotor_inertia", "viscous", "rated_torque", "reference_torque", "ratio"):
+        if np.shape(getattr(model, name)) != (n,):
+            raise InconsistentModel(f"{name} must have {n} entries (one per joint), found {np.shape(getattr(model, name))}")
+    missing = [k for k in (*BOUNDS, "mean") if k not in model.elements]
+    if missing:
+        raise InconsistentModel(f"elements lacks {', '.join(missing)}")
+
+
+def _check_axes(model: ModelExport) -> None:
+    fail = InconsistentModel
+    J = model.inertia("min")
+    if not (J > 0).all():
+        i = int(np.argmin(J))
+        raise fail(f"axis {model.joint_names[i]!r}: minimum inertia {J[i]!r} must be > 0")
+    if not (np.isfinite(model.gear_ratio).all() and (model.gear_ratio != 0).all()):
+        raise fail("gear_ratio must be finite and non-zero on every axis")
+    if (model.rotor_inertia < 0).any() or (model.viscous < 0).any():
+        raise fail("rotor_inertia and viscous must be >= 0")
+    if model.frame == "motor":
+        below = np.flatnonzero(J < model.rotor_inertia * (1 - RTOL))
+        if below.size:
+            i = int(below[0])
+            raise fail(
+                f"axis {model.joint_names[i]!r}: effective motor inertia {J[i]!r} is below the rotor inertia "
+                f"{model.rotor_inertia[i]!r} (the motor frame's diagonal is J_m + H_rigid,ii / r^2)"
+            )
+    ratio = model.inertia("max") / J
+    if not _close(model.ratio, ratio):
+        raise fail("ratio must be the max/min of each diagonal element")
+
+
+def _check_samples(model: ModelExport) -> None:
+    fail = InconsistentModel
+    lo, hi = model.elements["min"], model.elements["max"]
+    total = model.source.get("samples")
+    for point in model.samples:
+        M = point.inertia
+        if np.shape(M) != (model.n, model.n) or np.shape(point.q) != (model.n,):
+            raise fail(f"sample {point.index}: inertia must be {model.n} x {model.n} and q {model.n} long")
+        if not _close(M, M.T):
+            raise fail(f"sample {point.index}: inertia matrix is not symmetric")
+        if np.linalg.eigvalsh(M)[0] <= 0:
+            raise fail(f"sample {point.index}: inertia matrix is not positive definite")
+        slack = 1e-9 * np.abs(M).max()
+        kept = model.mask
+        outside = kept & ((M < lo - slack) | (M > hi + slack))
+        if outside.any():
+            i, j = (int(x) for x in np.argwhere(outside)[0])
+            raise fail(f"sample {point.index}: element ({i + 1}, {j + 1}) = {M[i, j]!r} lies outside [min, max] of the trajectory")
+        if isinstance(total, int) and not 0 <= point.index < total:
+            raise fail(f"sample index {point.index} is outside the trajectory's {total} samples")
+
+
+def _check_controller(model: ModelExport) -> None:
+    spec = model.controller
+    if spec.kind not in CONTROLLERS:
+        raise InconsistentModel(f"controller.kind must be one of {', '.join(CONTROLLERS)}, found {spec.kind!r}")
+    try:
+        check_request(spec.bandwidth, spec.damping, spec.kind, spec.integral_ratio)
+    except InertiaStudyError as err:
+        raise InconsistentModel(f"controller: {err}") from None
+    if len(spec.gains) != model.n:
+        raise InconsistentModel(f"controller.gains must have {model.n} entries")
+    nominal = model.inertia("nominal")
+    for i, gains in enumerate(spec.gains):
+        expected = tune(nominal[i], model.viscous[i], bandwidth=spec.bandwidth, damping=spec.damping,
+                        controller=spec.kind, integral_ratio=spec.integral_ratio)
+        if not _close([gains.kp, gains.kd, gains.ki], [expected.kp, expected.kd, expected.ki]):
+            raise InconsistentModel(
+                f"controller gains of axis {model.joint_names[i]!r} do not follow from its nominal inertia, "
+                "viscous friction, bandwidth and damping"
+            )
+
+

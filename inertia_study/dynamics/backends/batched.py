@@ -1,0 +1,229 @@
+"""Composite-rigid-body algorithm compiled with numba and batched over time.
+
+The same algorithm as Pinocchio's CRBA (Featherstone's composite rigid bodies), written in
+world coordinates so that the composite inertias add without transforms: for every joint j,
+with motion subspace ``S_j = (v_j, w_j)`` (velocity of the world origin and angular velocity
+per unit joint rate) and composite spatial inertia ``Ic_j`` of the subtree it carries,
+
+    F_j = Ic_j S_j = (M v + w x h,  h x v + Ibar w),     H_ij = S_i . F_j  (i ancestor of j)
+
+with ``M`` the subtree mass, ``h`` its first mass moment and ``Ibar`` its rotational inertia,
+all about the world origin. Samples are independent, so they run in parallel over the cores.
+
+Floating base: the world frame is the base frame (H of a free-flying robot does not depend
+on the base pose when the base twist is taken in the base frame, Pinocchio's convention), so
+``A11`` is the composite of every body with the base's own, ``[[M E, -[h]x], [[h]x, Ibar]]``,
+and column j of ``A12`` is ``F_j``; the base axes come first.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from inertia_study.dynamics.backends.chain import Chain, chain_from_model
+
+BLOCK = 256  # samples per parallel task; scratch arrays are allocated once per block
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _rotation(u, angle, out):  # Rodrigues: R = E + s [u]x + (1 - c) [u]x^2
+    c = np.cos(angle)
+    s = np.sin(angle)
+    k = 1.0 - c
+    x, y, z = u[0], u[1], u[2]
+    out[0, 0] = c + k * x * x
+    out[0, 1] = k * x * y - s * z
+    out[0, 2] = k * x * z + s * y
+    out[1, 0] = k * y * x + s * z
+    out[1, 1] = c + k * y * y
+    out[1, 2] = k * y * z - s * x
+    out[2, 0] = k * z * x - s * y
+    out[2, 1] = k * z * y + s * x
+    out[2, 2] = c + k * z * z
+
+
+@njit(cache=True, parallel=True)
+def _crba_batch(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrelated, q, out,
+                base_mass, base_lever, base_inertia, floating):
+    n = parent.shape[0]
+    T = q.shape[0]
+    o = 6 if floating else 0  # the base axes come first
+    blocks = (T + BLOCK - 1) // BLOCK
+    for b in prange(blocks):
+        R = np.zeros((n + 1, 3, 3))  # world pose of joint j at j + 1; index 0 is the base
+        P = np.zeros((n + 1, 3))
+        R[0, 0, 0] = 1.0
+        R[0, 1, 1] = 1.0
+        R[0, 2, 2] = 1.0
+        Sv = np.empty((n, 3))
+        Sw = np.empty((n, 3))
+        M = np.empty(n)
+        Hm = np.empty((n, 3))
+        Ib = np.empty((n, 3, 3))
+        A = np.empty((3, 3))
+        Q = np.empty((3, 3))
+        for t in range(b * BLOCK, min(T, (b + 1) * BLOCK)):
+            for j in range(n):
+                p = parent[j] + 1
+                w = j + 1
+                # A = R_parent @ placement rotation; P_j = P_parent + R_parent @ placement translation
+                for r in range(3):
+                    for c in range(3):
+                        acc = 0.0
+                        for k in range(3):
+                            acc += R[p, r, k] * prot[j, k, c]
+                        A[r, c] = acc
+                    acc = P[p, r]
+                    for k in range(3):
+                        acc += R[p, r, k] * ptra[j, k]
+                    P[w, r] = acc
+                uw0 = A[0, 0] * axis[j, 0] + A[0, 1] * axis[j, 1] + A[0, 2] * axis[j, 2]
+                uw1 = A[1, 0] * axis[j, 0] + A[1, 1] * axis[j, 1] + A[1, 2] * axis[j, 2]
+                uw2 = A[2, 0] * axis[j, 0] + A[2, 1] * axis[j, 1] + A[2, 2] * axis[j, 2]
+                if prismatic[j]:
+                    for r in range(3):
+                        for c in range(3):
+                            R[w, r, c] = A[r, c]
+                    P[w, 0] += uw0 * q[t, j]
+                    P[w, 1] += uw1 * q[t, j]
+                    P[w, 2] += uw2 * q[t, j]
+                    Sw[j, 0] = 0.0
+                    Sw[j, 1] = 0.0
+                    Sw[j, 2] = 0.0
+                    Sv[j, 0] = uw0
+                    Sv[j, 1] = uw1
+                    Sv[j, 2] = uw2
+                else:
+                    _rotation(axis[j], q[t, j], Q)
+                    for r in range(3):
+                        for c in range(3):
+                            R[w, r, c] = A[r, 0] * Q[0, c] + A[r, 1] * Q[1, c] + A[r, 2] * Q[2, c]
+                    Sw[j, 0] = uw0
+                    Sw[j, 1] = uw1
+                    Sw[j, 2] = uw2
+                    # velocity of the world origin: w x (0 - P_j) = P_j x w
+                    Sv[j, 0] = P[w, 1] * uw2 - P[w, 2] * uw1
+                    Sv[j, 1] = P[w, 2] * uw0 - P[w, 0] * uw2
+                    Sv[j, 2] = P[w, 0] * uw1 - P[w, 1] * uw0
+                # the body's spatial inertia about the world origin
+                m = mass[j]
+                cw0 = P[w, 0] + R[w, 0, 0] * lever[j, 0] + R[w, 0, 1] * lever[j, 1] + R[w, 0, 2] * lever[j, 2]
+                cw1 = P[w, 1] + R[w, 1, 0] * lever[j, 0] + R[w, 1, 1] * lever[j, 1] + R[w, 1, 2] * lever[j, 2]
+                cw2 = P[w, 2] + R[w, 2, 0] * lever[j, 0] + R[w, 2, 1] * lever[j, 1] + R[w, 2, 2] * lever[j, 2]
+                M[j] = m
+                Hm[j, 0] = m * cw0
+                Hm[j, 1] = m * cw1
+                Hm[j, 2] = m * cw2
+                for r in range(3):  # A = R I
+                    for c in range(3):
+                        A[r, c] = R[w, r, 0] * inertia[j, 0, c] + R[w, r, 1] * inertia[j, 1, c] + R[w, r, 2] * inertia[j, 2, c]
+                c2 = cw0 * cw0 + cw1 * cw1 + cw2 * cw2
+                for r in range(3):  # Ib = A R^T + m (|c|^2 E - c c^T)
+                    cr = cw0 if r == 0 else (cw1 if r == 1 else cw2)
+                    for c in range(3):
+                        cc = cw0 if c == 0 else (cw1 if c == 1 else cw2)
+                        val = A[r, 0] * R[w, c, 0] + A[r, 1] * R[w, c, 1] + A[r, 2] * R[w, c, 2]
+                        val -= m * cr * cc
+                        if r == c:
+                            val += m * c2
+                        Ib[j, r, c] = val
+            for j in range(n - 1, -1, -1):  # composite inertias, leaves to root
+                p = parent[j]
+                if p >= 0:
+                    M[p] += M[j]
+                    for r in range(3):
+                        Hm[p, r] += Hm[j, r]
+                        for c in range(3):
+                            Ib[p, r, c] += Ib[j, r, c]
+            if floating:  # A11: the base body and every composite on it, about the base origin
+                _floating_block(parent, M, Hm, Ib, base_mass, base_lever, base_inertia, out[t])
+            for j in range(n):
+                v0, v1, v2 = Sv[j, 0], Sv[j, 1], Sv[j, 2]
+                w0, w1, w2 = Sw[j, 0], Sw[j, 1], Sw[j, 2]
+                h0, h1, h2 = Hm[j, 0], Hm[j, 1], Hm[j, 2]
+                L0 = M[j] * v0 + w1 * h2 - w2 * h1
+                L1 = M[j] * v1 + w2 * h0 - w0 * h2
+                L2 = M[j] * v2 + w0 * h1 - w1 * h0
+                K0 = h1 * v2 - h2 * v1 + Ib[j, 0, 0] * w0 + Ib[j, 0, 1] * w1 + Ib[j, 0, 2] * w2
+                K1 = h2 * v0 - h0 * v2 + Ib[j, 1, 0] * w0 + Ib[j, 1, 1] * w1 + Ib[j, 1, 2] * w2
+                K2 = h0 * v1 - h1 * v0 + Ib[j, 2, 0] * w0 + Ib[j, 2, 1] * w1 + Ib[j, 2, 2] * w2
+                i = j
+                while i >= 0:
+                    val = (Sv[i, 0] * L0 + Sv[i, 1] * L1 + Sv[i, 2] * L2
+                           + Sw[i, 0] * K0 + Sw[i, 1] * K1 + Sw[i, 2] * K2)
+                    out[t, o + i, o + j] = val
+                    out[t, o + j, o + i] = val
+                    i = parent[i]
+                if floating:  # A12 column j: the wrench F_j in the base frame
+                    out[t, 0, o + j], out[t, 1, o + j], out[t, 2, o + j] = L0, L1, L2
+                    out[t, 3, o + j], out[t, 4, o + j], out[t, 5, o + j] = K0, K1, K2
+                    for r in range(6):
+                        out[t, o + j, r] = out[t, r, o + j]
+            for k in range(unrelated.shape[0]):  # joints on different branches
+                out[t, o + unrelated[k, 0], o + unrelated[k, 1]] = 0.0
+                out[t, o + unrelated[k, 1], o + unrelated[k, 0]] = 0.0
+
+
+@njit(cache=True)
+def _floating_block(parent, M, Hm, Ib, base_mass, base_lever, base_inertia, out):
+    """Write A11 into ``out[:6, :6]`` from the root composites and the base body."""
+    m = base_mass
+    h0, h1, h2 = m * base_lever[0], m * base_lever[1], m * base_lever[2]
+    c2 = base_lever[0] ** 2 + base_lever[1] ** 2 + base_lever[2] ** 2
+    for r in range(3):
+        for c in range(3):
+            out[3 + r, 3 + c] = base_inertia[r, c] - m * base_lever[r] * base_lever[c] + (m * c2 if r == c else 0.0)
+    for j in range(parent.shape[0]):
+        if parent[j] < 0:
+            m += M[j]
+            h0, h1, h2 = h0 + Hm[j, 0], h1 + Hm[j, 1], h2 + Hm[j, 2]
+            for r in range(3):
+                for c in range(3):
+                    out[3 + r, 3 + c] += Ib[j, r, c]
+    for r in range(3):
+        for c in range(3):
+            out[r, c] = m if r == c else 0.0
+    out[0, 3], out[0, 4], out[0, 5] = 0.0, h2, -h1
+    out[1, 3], out[1, 4], out[1, 5] = -h2, 0.0, h0
+    out[2, 3], out[2, 4], out[2, 5] = h1, -h0, 0.0
+    for r in range(3):
+        for c in range(3):
+            out[3 + r, c] = out[c, 3 + r]
+
+
+def unrelated_pairs(parent: np.ndarray) -> np.ndarray:
+    """``(k, 2)`` pairs ``i < j`` where neither joint carries the other (H_ij = 0)."""
+    pairs = []
+    for j in range(len(parent)):
+        ancestors = set()
+        k = parent[j]
+        while k >= 0:
+            ancestors.add(k)
+            k = parent[k]
+        pairs += [(i, j) for i in range(j) if i not in ancestors]
+    return np.array(pairs, dtype=np.int64).reshape(-1, 2)
+
+
+class BatchedCRBA:
+    """Inertia matrices of a chunk of samples at once, compiled and parallel over samples."""
+
+    name = "crba-batched"
+
+    def __init__(self, model) -> None:
+        self.chain: Chain = chain_from_model(model)
+        self.unrelated = unrelated_pairs(self.chain.parent)
+
+    def compute(self, q: np.ndarray, out: np.ndarray) -> None:
+        """Fill ``out`` ``(T, n, n)`` with H at joint coordinates ``q`` ``(T, n)``.
+
+        For a floating base, ``q`` and H start with the six base axes (the base pose is not
+        needed: H does not depend on it).
+        """
+        c = self.chain
+        floating = c.base is not None
+        mass, lever, inertia = c.base if floating else (0.0, np.zeros(3), np.zeros((3, 3)))
+        joints = q[:, 6:] if floating else q
+        _crba_batch(c.parent, c.prismatic, c.axis, c.placement_rotation, c.placement_translation, c.mass,
+                    c.lever, c.inertia, self.unrelated, np.ascontiguousarray(joints, dtype=np.float64), out,
+                    float(mass), np.asarray(lever, dtype=float), np.asarray(inertia, dtype=float), floating)

@@ -1,0 +1,245 @@
+"""``sensor_msgs/msg/JointState`` in ROS 2 CDR, encoded and decoded with numpy.
+
+A JointState payload (little-endian CDR, the 4-byte encapsulation header ``00 01 00 00``,
+alignment counted from the end of that header) is::
+
+    int32 sec, uint32 nanosec          header.stamp
+    string frame_id                    header.frame_id (uint32 length with NUL, bytes, NUL)
+    string[] name                      uint32 count, then strings (each aligned to 4)
+    float64[] position                 uint32 count, align 8 (if any element), doubles
+    float64[] velocity                 same
+    float64[] effort                   same
+
+Once the names (and frame id) of a message are known, every other message with the same
+bytes there has the same layout, so a batch of them decodes with fixed offsets: a gather of
+bytes and a ``view`` as numbers, vectorised over messages. :func:`parse_layout` reads one
+payload in Python; :func:`decode` then reads all messages sharing its layout.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+from inertia_study.errors import TrajectoryError
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+CDR_LE = b"\x00\x01\x00\x00"
+SEPARATOR = "=" * 80
+JOINT_STATE_DEFINITION = "\n".join([
+    "# The state of a set of torque controlled joints (ROS 2 sensor_msgs/msg/JointState).",
+    "std_msgs/Header header",
+    "",
+    "string[] name",
+    "float64[] position",
+    "float64[] velocity",
+    "float64[] effort",
+    SEPARATOR,
+    "MSG: std_msgs/Header",
+    "builtin_interfaces/Time stamp",
+    "string frame_id",
+    SEPARATOR,
+    "MSG: builtin_interfaces/Time",
+    "int32 sec",
+    "uint32 nanosec",
+    "",
+])
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Byte layout of JointState payloads that share names, frame id and array sizes.
+
+    Attributes:
+        names: the joint names of the message.
+        frame_id: ``header.frame_id``.
+        length: payload size [bytes].
+        key: payload bytes ``[0:4]`` and ``[12:names_end]`` (encapsulation, frame id,
+            names): equal for every message of the layout.
+        names_end: end of the names block.
+        counts: ``((offset, count), ...)`` of the position, velocity and effort sequence
+            lengths, checked for every message.
+        position: offset of the first position double.
+        velocity: offset of the first velocity double, ``None`` when there are none.
+
+    """
+
+    names: tuple[str, ...]
+    frame_id: str
+    length: int
+    key: bytes
+    names_end: int
+    counts: tuple[tuple[int, int], ...]
+    position: int
+    velocity: int | None
+
+    @property
+    def has_velocity(self) -> bool:
+        """Whether the messages carry one velocity per joint."""
+        return self.velocity is not None
+
+
+def _align(offset: int, size: int) -> int:
+    """``offset`` rounded up so that ``offset - 4`` is a multiple of ``size``."""
+    return offset + (-(offset - 4)) % size
+
+
+class _Cursor:
+    """Sequential reads of one payload, for :func:`parse_layout`."""
+
+    def __init__(self, payload: bytes) -> None:
+        self.data, self.offset = payload, 12
+
+    def uint32(self) -> int:
+        self.offset = _align(self.offset, 4)
+        (value,) = struct.unpack_from("<I", self.data, self.offset)
+        self.offset += 4
+        return value
+
+    def string(self) -> str:
+        size = self.uint32()
+        raw = bytes(self.data[self.offset:self.offset + size])
+        self.offset += size
+        return raw.rstrip(b"\x00").decode("utf-8", errors="replace")
+
+    def doubles(self) -> tuple[int, int | None, int]:
+        """``(count, offset of the first double or None, count offset)`` of a float64[]."""
+        self.offset = _align(self.offset, 4)
+        where = self.offset
+        count = self.uint32()
+        if count == 0:
+            return 0, None, where
+        self.offset = _align(self.offset, 8)
+        first = self.offset
+        self.offset += 8 * count
+        return count, first, where
+
+
+def parse_layout(payload: bytes, context: str = "") -> Layout:
+    """The layout of one JointState payload.
+
+    Raises:
+        TrajectoryError: not little-endian CDR, cut short, or arrays whose sizes do not
+            match the names (``context`` says which message).
+
+    """
+    if bytes(payload[:4]) != CDR_LE:
+        raise TrajectoryError(f"{context}not a little-endian CDR payload (encapsulation {bytes(payload[:4]).hex()})")
+    try:
+        cursor = _Cursor(payload)
+        frame_id = cursor.string()
+        names = tuple(cursor.string() for _ in range(cursor.uint32()))
+        names_end = cursor.offset
+        (n_pos, pos, pos_at), (n_vel, vel, vel_at), (n_eff, _, eff_at) = (cursor.doubles() for _ in range(3))
+    except struct.error:
+        raise TrajectoryError(f"{context}JointState payload cut short ({len(payload)} bytes)") from None
+    if cursor.offset > len(payload):
+        raise TrajectoryError(f"{context}JointState payload cut short ({len(payload)} bytes, needs {cursor.offset})")
+    if n_pos != len(names):
+        raise TrajectoryError(f"{context}the message has {len(names)} names but {n_pos} positions")
+    if n_vel not in (0, len(names)):
+        raise TrajectoryError(f"{context}the message has {len(names)} names but {n_vel} velocities")
+    return Layout(
+        names=names,
+        frame_id=frame_id,
+        length=len(payload),
+        key=bytes(payload[:4]) + bytes(payload[12:names_end]),
+        names_end=names_end,
+        counts=((pos_at, n_pos), (vel_at, n_vel), (eff_at, n_eff)),
+        position=pos if pos is not None else names_end,
+        velocity=vel,
+    )
+
+
+def gather(buffer: np.ndarray, offsets: np.ndarray, start: int, count: int, dtype: str) -> np.ndarray:
+    """``count`` values of ``dtype`` at ``offsets + start`` of a byte ``buffer``: ``(m, count)``.
+
+    Equally spaced offsets (consecutive records of one size, the usual case) are read
+    through a strided view of the buffer; others by a fancy-indexed gather.
+    """
+    size = np.dtype(dtype).itemsize * count
+    m = len(offsets)
+    if m > 1:
+        step = int(offsets[1] - offsets[0])
+        first = int(offsets[0]) + start
+        fits = first + step * (m - 1) + size <= len(buffer)
+        if step > 0 and fits and offsets[-1] - offsets[0] == step * (m - 1) and np.all(np.diff(offsets) == step):
+            rows = np.lib.stride_tricks.as_strided(buffer[first:], shape=(m, size), strides=(step, 1), writeable=False)
+            return np.ascontiguousarray(rows).view(dtype).reshape(m, count)
+    index = offsets[:, None] + (start + np.arange(size))
+    return buffer[index].view(dtype).reshape(m, count)
+
+
+def matches(buffer: np.ndarray, offsets: np.ndarray, layout: Layout) -> np.ndarray:
+    """Which payloads at ``offsets`` (all of ``layout.length`` bytes) share ``layout``: ``(m,)``."""
+    key = np.frombuffer(layout.key, np.uint8)
+    head = gather(buffer, offsets, 0, 4, "u1")
+    ok = np.all(head == key[:4], axis=1)
+    if layout.names_end > 12:
+        ok &= np.all(gather(buffer, offsets, 12, layout.names_end - 12, "u1") == key[4:], axis=1)
+    for at, count in layout.counts:
+        ok &= gather(buffer, offsets, at, 1, "<u4")[:, 0] == count
+    return ok
+
+
+def decode(buffer: np.ndarray, offsets: np.ndarray, layout: Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Decode the payloads at ``offsets`` in ``buffer`` that share ``layout``.
+
+    Returns:
+        header stamps [ns] ``(m,)``, positions ``(m, k)``, velocities ``(m, k)`` or ``None``.
+
+    """
+    k = len(layout.names)
+    sec = gather(buffer, offsets, 4, 1, "<i4")[:, 0].astype(np.int64)
+    nanosec = gather(buffer, offsets, 8, 1, "<u4")[:, 0].astype(np.int64)
+    position = gather(buffer, offsets, layout.position, k, "<f8")
+    velocity = gather(buffer, offsets, layout.velocity, k, "<f8") if layout.has_velocity else None
+    return sec * 1_000_000_000 + nanosec, position, velocity
+
+
+def _pad(row: bytearray, size: int) -> None:
+    row.extend(bytes((-(len(row) - 4)) % size))
+
+
+def _put_string(row: bytearray, text: str) -> None:
+    raw = text.encode("utf-8") + b"\x00"
+    _pad(row, 4)
+    row.extend(struct.pack("<I", len(raw)) + raw)
+
+
+def encode(
+    stamps: np.ndarray,
+    names: tuple[str, ...],
+    position: np.ndarray,
+    velocity: np.ndarray | None = None,
+    *,
+    frame_id: str = "",
+) -> np.ndarray:
+    """JointState payloads ``(T, L)`` uint8, one row of bytes per message.
+
+    Header stamps ``stamps`` [ns] ``(T,)``, positions and velocities ``(T, n)``, no efforts.
+    """
+    row = bytearray(CDR_LE + bytes(8))  # the stamp is filled per message
+    _put_string(row, frame_id)
+    _pad(row, 4)
+    row.extend(struct.pack("<I", len(names)))
+    for name in names:
+        _put_string(row, name)
+    arrays = []
+    for values in (position, velocity, None):  # effort stays empty
+        count = 0 if values is None else values.shape[1]
+        _pad(row, 4)
+        row.extend(struct.pack("<I", count))
+        if count:
+            _pad(row, 8)
+            arrays.append((len(row), values))
+            row.extend(bytes(8 * count))
+    out = np.tile(np.frombuffer(bytes(row), np.uint8), (len(stamps), 1))
+    sec, nanosec = np.divmod(np.asarray(stamps, np.int64), 1_000_000_000)
+    out[:, 4:8] = sec.astype("<i4")[:, None].view(np.uint8)
+    out[:, 8:12] = nanosec.astype("<u4")[:, None].view(np.uint8)
+    for at, values in arrays:
+        out[:, at:at + 8 * values.shape[1]] = np.ascontiguousarray(values, "<f8").view(np.uint8)
+    return out

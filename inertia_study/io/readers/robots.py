@@ -1,0 +1,70 @@
+"""Finding robots by name or path: ``robots/`` descriptions, example-robot-data, files."""
+
+from __future__ import annotations
+
+import difflib
+import os
+from pathlib import Path
+
+from inertia_study.errors import RobotNotFound
+from inertia_study.io.readers.drives_yaml import load_drives
+from inertia_study.io.readers.robot_files import example_robot_names, load_example_robot, load_model_file
+from inertia_study.io.readers.robot_yaml import load_robot_yaml
+from inertia_study.io.resources import ROBOTS
+from inertia_study.model.robot import Robot
+
+MODEL_SUFFIXES = (".urdf", ".xml", ".mjcf")
+
+
+def robots_dir() -> Path:
+    """The folder of shipped descriptions (``$INERTIA_STUDY_ROBOTS`` overrides it)."""
+    override = os.environ.get("INERTIA_STUDY_ROBOTS")
+    if override:
+        return Path(override)
+    return ROBOTS
+
+
+def shipped_robots() -> dict[str, Path]:
+    """Robot descriptions in ``robots/`` by name (drive overlays are not robots)."""
+    folder = robots_dir()
+    if not folder.is_dir():
+        return {}
+    return {
+        path.stem: path
+        for path in sorted(folder.glob("*.yaml"))
+        if not path.stem.endswith("-drives")
+    }
+
+
+def shipped_drives(name: str) -> Path | None:
+    """The drives overlay shipped for an example-robot-data robot, if any."""
+    path = robots_dir() / f"{name}-drives.yaml"
+    return path if path.is_file() else None
+
+
+def load_robot(spec: str, *, drives: Path | None = None) -> Robot:
+    """Load a robot from a name in ``robots/``, an example-robot-data name or a file path.
+
+    Args:
+        spec: ``rl15``, ``ur5``, ``path/to/robot.yaml``, ``arm.urdf`` or ``arm.xml``.
+        drives: a drives overlay; when omitted, example-robot-data robots use the overlay
+            shipped in ``robots/`` (``ur5-drives.yaml``) if there is one.
+
+    """
+    path = Path(spec)
+    shipped = shipped_robots()
+    if path.suffix.lower() in (".yaml", ".yml"):
+        robot = load_robot_yaml(path)
+    elif path.suffix.lower() in MODEL_SUFFIXES:
+        robot = load_model_file(path)
+    elif spec in shipped:
+        robot = load_robot_yaml(shipped[spec])
+    elif spec in example_robot_names():
+        robot = load_example_robot(spec)
+        drives = drives or shipped_drives(spec)
+    else:
+        choices = list(shipped) + example_robot_names()
+        raise RobotNotFound(spec, difflib.get_close_matches(spec, choices, n=3, cutoff=0.5))
+    if drives is not None:
+        robot = robot.with_drives(load_drives(drives, robot.joint_names))
+    return robot

@@ -1,0 +1,196 @@
+"""The study as an MCAP file that Foxglove and rerun both plot: ROS 2 ``cdr`` JointState messages.
+
+The topics are those of :mod:`inertia_study.io.writers.recording_topics`; one message per topic per
+trajectory sample, with ``log_time`` = ``publish_time`` = header stamp = the sample's time in
+integer [ns] (``round((t + time_offset) * 1e9)``, the offset being 0 unless the trajectory
+starts before t = 0, which MCAP cannot store). Chunks hold at most :data:`CHUNK_SECONDS` of
+trajectory, so a killed run loses less than that; the file carries its final name only once
+complete (:class:`~inertia_study.io.writers.outputs.AtomicOutput`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from inertia_study import __version__
+from inertia_study.analysis.elements import coupling, frame_elements
+from inertia_study.dynamics.inertia import FRAMES, frame_scale
+from inertia_study.errors import OutputError
+from inertia_study.io.codecs.jointstate_layout import MESSAGE_DEFINITION, SCHEMA_NAME
+from inertia_study.io.codecs.mcap_bulk import ZSTD_LEVEL, BulkMcapWriter
+from inertia_study.io.codecs.mcap_records import filled, first_record, sample_records
+from inertia_study.io.readers.jointstate_mcap import METADATA_NAME
+from inertia_study.io.writers.outputs import AtomicOutput, write_error
+from inertia_study.io.writers.recording_topics import recording_topics
+from inertia_study.model.robot import Robot
+from inertia_study.trajectory.trajectory import Trajectory
+
+PROFILE = "ros2"
+CHUNK_SECONDS = 1.0  # trajectory time per MCAP chunk, at most
+CHUNK_BYTES = 8 << 20  # uncompressed bytes per MCAP chunk, at most
+NS = 1_000_000_000
+
+
+def flat_elements(robot: Robot) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
+    """Per frame (and ``effective``): indices into a flattened H ``(k, n * n)`` and their scale.
+
+    The scale is ``None`` where it is 1 (the link frame).
+    """
+    n = robot.n
+    found: dict[str, tuple[np.ndarray, np.ndarray | None]] = {}
+    for frame in FRAMES:
+        rows, cols = frame_elements(n, frame)
+        scale = frame_scale(robot.drives.gear_ratio, frame)[rows, cols]
+        found[frame] = (rows * n + cols, None if frame == "link" else scale)
+    diagonal = np.arange(n)
+    found["effective"] = (diagonal * (n + 1), frame_scale(robot.drives.gear_ratio, "motor")[diagonal, diagonal])
+    return found
+
+
+def time_ns(t: np.ndarray, offset: float) -> np.ndarray:
+    """Sample times [s] as integer nanoseconds after adding ``offset`` [s]."""
+    return np.rint((t + offset) * NS).astype(np.int64)
+
+
+def chunk_bounds(t: np.ndarray, t0: float, max_samples: int) -> list[tuple[int, int]]:
+    """Runs of samples within one ``CHUNK_SECONDS`` window from ``t0``, at most ``max_samples`` long."""
+    window = np.floor((t - t0) / CHUNK_SECONDS).astype(np.int64)
+    cuts = np.flatnonzero(np.diff(window)) + 1
+    bounds = []
+    for start, stop in zip(np.r_[0, cuts], np.r_[cuts, len(t)], strict=True):
+        for a in range(int(start), int(stop), max_samples):
+            bounds.append((a, min(int(stop), a + max_samples)))
+    return bounds
+
+
+class McapRecording:
+    """A study sink writing the MCAP file chunk by chunk (call it with ``(samples, H)``).
+
+    Args:
+        path: the final file name; written as a partial file until :meth:`commit`.
+        robot: the robot (joint names, types, gear ratios).
+        trajectory: the trajectory the sinks are called along.
+        metadata: the run's metadata record (values ``str``).
+        attachments: ``(name, media_type, bytes)`` to attach.
+        chunk_size: the largest chunk the study passes.
+        level: zstd level.
+
+    """
+
+    def __init__(self, path: Path, robot: Robot, trajectory: Trajectory, *, metadata: dict[str, str],
+                 attachments: Sequence[tuple[str, str, bytes]] = (), chunk_size: int = 16384,
+                 level: int = ZSTD_LEVEL) -> None:
+        self.path = Path(path)
+        self.robot = robot
+        self.trajectory = trajectory
+        self.topics = recording_topics(robot)
+        self.time_offset = max(0.0, -float(trajectory.t[0]))
+        self._flat = flat_elements(robot)
+        self._last_ns = -1
+        self._output = AtomicOutput(self.path)
+        self._writer = BulkMcapWriter(self._output.stream, level=level)
+        try:
+            self._channels = self._start({**metadata, "time_offset_s": repr(self.time_offset)}, attachments)
+        except OSError as err:
+            self.abort()
+            raise write_error(self.path, err) from err
+        except BaseException:
+            self.abort()
+            raise
+        self._records = sample_records(self.topics, self._channels, named=False)
+        self._named = sample_records(self.topics, self._channels, named=True)
+        capacity = min(chunk_size, trajectory.samples)
+        self._buffers = [filled(self._records, capacity) for _ in range(2)]  # filled in turns
+        self._futures: list[list] = [[], []]
+        self._turn = 0
+        self._max_samples = max(1, CHUNK_BYTES // self._records.size)
+
+    def _start(self, metadata: dict[str, str], attachments: Sequence[tuple[str, str, bytes]]) -> list[int]:
+        writer = self._writer
+        writer.start(profile=PROFILE, library=f"inertia-study {__version__}")
+        schema = writer.register_schema(SCHEMA_NAME, "ros2msg", MESSAGE_DEFINITION.encode())
+        channels = [writer.register_channel(topic.topic, "cdr", schema, topic.channel_metadata()) for topic in self.topics]
+        writer.add_metadata(METADATA_NAME, {str(k): str(v) for k, v in metadata.items()})
+        for name, media_type, data in attachments:
+            writer.add_attachment(name, media_type, data)
+        return channels
+
+    def values(self, samples: slice, H: np.ndarray) -> list[dict[str, np.ndarray]]:
+        """The values of every topic for a chunk, in topic order: ``{field: (k, m)}``."""
+        traj = self.trajectory
+        flat = H.reshape(len(H), -1)
+        out = [{"position": traj.q[samples], "velocity": traj.qd[samples]}, {"position": traj.qdd[samples]}]
+        for frame in FRAMES:
+            index, scale = self._flat[frame]
+            out.append({"position": flat[:, index] if scale is None else flat[:, index] * scale})
+        index, scale = self._flat["effective"]
+        out.append({"position": flat[:, index] * scale})
+        out.append({"position": coupling(H)})
+        return out
+
+    def __call__(self, samples: slice, H: np.ndarray) -> None:
+        """Encode and queue the chunk ``samples`` with its link-frame matrices ``H`` ``(k, n, n)``."""
+        try:
+            self._write(samples, H)
+        except OSError as err:
+            raise write_error(self.path, err) from err
+
+    def _times(self, samples: slice) -> np.ndarray:
+        ns = time_ns(self.trajectory.t[samples], self.time_offset)
+        if ns[0] <= self._last_ns or np.any(np.diff(ns) <= 0):
+            raise OutputError(f"{self.path}: sample times closer than 1 ns cannot be recorded")
+        self._last_ns = int(ns[-1])
+        return ns
+
+    def _write(self, samples: slice, H: np.ndarray) -> None:
+        for future in self._futures[self._turn]:
+            future.result()  # the buffer's earlier chunks are written: it can be refilled
+        self._futures[self._turn] = []
+        buffer = self._buffers[self._turn]
+        ns = self._times(samples)
+        columns = {"log_time": ns, "publish_time": ns, "sequence": np.arange(samples.start, samples.stop) & 0xFFFFFFFF}
+        columns["sec"], columns["nanosec"] = np.divmod(ns, NS)
+        values = self.values(samples, H)
+        t = self.trajectory.t[samples]
+        for a, b in chunk_bounds(t, float(self.trajectory.t[0]), self._max_samples):
+            rows = buffer[a:b]  # filled one MCAP chunk at a time, while it is in the cache
+            for number, fields in enumerate(values):
+                for name, column in columns.items():
+                    rows[f"{number}.{name}"] = column[a:b]
+                for name, value in fields.items():
+                    rows[f"{number}.{name}"] = value[a:b]
+            self._futures[self._turn].append(self._queue_chunk(rows, ns[a:b]))
+        self._turn = 1 - self._turn
+
+    def _queue_chunk(self, rows: np.ndarray, ns: np.ndarray):
+        """Queue one MCAP chunk: the first sample with names, the others without."""
+        first = first_record(self._named, rows[:1])
+        size, named_size = self._records.size, self._named.size
+        step = named_size + np.arange(-1, len(rows) - 1, dtype=np.int64) * size
+        offsets = {}
+        for channel, start, named_start in zip(self._channels, self._records.starts, self._named.starts, strict=True):
+            where = step + start
+            where[0] = named_start
+            offsets[channel] = where
+        parts = [first.view(np.uint8), rows[1:].view(np.uint8)]
+        return self._writer.add_chunk(parts, ns, offsets)
+
+    def finish(self) -> None:
+        """Write the summary and footer (the file keeps its partial name until :meth:`commit`)."""
+        try:
+            self._writer.finish()
+            self._output.stream.flush()
+        except OSError as err:
+            raise write_error(self.path, err) from err
+
+    def commit(self) -> None:
+        """Give the finished file its final name."""
+        self._output.commit()
+
+    def abort(self) -> None:
+        """Stop and remove the partial file."""
+        self._writer.close()
+        self._output.abort()

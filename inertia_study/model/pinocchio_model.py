@@ -1,0 +1,119 @@
+"""A Pinocchio model as this package sees it: joint kinds, configurations, the Robot around it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from inertia_study.errors import DescriptionError, UnsupportedModel
+from inertia_study.model.drives import Drives
+from inertia_study.model.robot import Robot
+
+REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
+            "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned")
+
+
+PRISMATIC = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
+
+
+FREE_FLYER = "JointModelFreeFlyer"
+
+
+BASE_AXES = ("base_x", "base_y", "base_z", "base_rx", "base_ry", "base_rz")
+
+
+def robot_from_model(model: pin.Model, *, name: str, kind: str, source: Path | None) -> Robot:
+    """Wrap a Pinocchio model of 1-DoF revolute and prismatic joints as a :class:`Robot`.
+
+    A free-flyer first joint (a floating base) becomes the six base axes :data:`BASE_AXES`
+    in front of the joints (see :class:`~inertia_study.robot.Robot`).
+    """
+    floating = model.njoints > 1 and model.joints[1].shortname() == FREE_FLYER
+    names = list(BASE_AXES) if floating else []
+    types = ["prismatic"] * 3 + ["revolute"] * 3 if floating else []
+    for jid in range(2 if floating else 1, model.njoints):
+        joint = model.joints[jid]
+        short = joint.shortname()
+        if short in REVOLUTE:
+            types.append("revolute")
+        elif short in PRISMATIC:
+            types.append("prismatic")
+        else:
+            raise UnsupportedModel(
+                f"{source or name}: joint {model.names[jid]!r} is a {short}; only 1-DoF revolute and "
+                "prismatic joints are supported (and a free-flyer root)"
+            )
+        names.append(model.names[jid])
+    lower = np.full(len(names), -np.inf)
+    upper = np.full(len(names), np.inf)
+    velocity = np.full(len(names), np.nan)
+    for jid in range(2 if floating else 1, model.njoints):  # the base axes have no limits
+        joint = model.joints[jid]
+        axis = joint.idx_v
+        if joint.nq == 1:  # unbounded joints (nq = 2) have no position limits
+            lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+            if lo < hi and np.isfinite(lo) and np.isfinite(hi) and max(abs(lo), abs(hi)) < 1e10:
+                lower[axis], upper[axis] = lo, hi
+        vel = model.velocityLimit[joint.idx_v]
+        if np.isfinite(vel) and 0 < vel < 1e10:
+            velocity[axis] = vel
+    check_inertias(model, source or name)
+    model.armature[:] = 0.0
+    return Robot(
+        name=name,
+        model=model,
+        joint_names=tuple(names),
+        joint_types=tuple(types),
+        lower=lower,
+        upper=upper,
+        max_velocity=velocity,
+        drives=Drives.none(len(names)),
+        kind=kind,
+        source=source,
+        base_dofs=6 if floating else 0,
+    )
+
+
+def check_inertias(model: pin.Model, where: Path | str) -> None:
+    """Reject bodies with negative mass or a rotational inertia that is not positive definite."""
+    for jid in range(1, model.njoints):
+        inertia = model.inertias[jid]
+        moments = np.linalg.eigvalsh(inertia.inertia)
+        if inertia.mass < 0 or (inertia.mass > 0 and moments.min() <= 1e-12 * max(1.0, moments.max())):
+            raise DescriptionError(
+                f"{where}: the bodies on joint {model.names[jid]!r} have mass {inertia.mass:.6g} kg and "
+                f"principal moments {np.array2string(moments, precision=6)} kg m^2 about their centre of mass: "
+                "not a physical rigid body"
+            )
+
+
+def rotation_vector_quaternion(r: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``(T, 4)`` as ``(x, y, z, w)`` of rotation vectors ``r`` ``(T, 3)`` [rad]."""
+    angle = np.linalg.norm(r, axis=1)
+    half = 0.5 * angle
+    scale = np.where(angle > 1e-8, np.sin(half) / np.where(angle > 1e-8, angle, 1.0), 0.5 - angle**2 / 48.0)
+    return np.column_stack([r * scale[:, None], np.cos(half)])
+
+
+def pinocchio_configuration(model, q: np.ndarray) -> np.ndarray:
+    """Pinocchio configurations ``(T, nq)`` from joint coordinates ``(T, nv)``.
+
+    Unbounded revolute joints store ``(cos q, sin q)``; every other 1-DoF joint stores q. A
+    free-flyer root takes the base axes' coordinates: position ``(x, y, z)`` [m] and rotation
+    vector ``(rx, ry, rz)`` [rad], stored as position and unit quaternion.
+    """
+    out = np.empty((q.shape[0], model.nq))
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        axis = joint.idx_v
+        if joint.shortname() == "JointModelFreeFlyer":
+            out[:, joint.idx_q:joint.idx_q + 3] = q[:, axis:axis + 3]
+            out[:, joint.idx_q + 3:joint.idx_q + 7] = rotation_vector_quaternion(q[:, axis + 3:axis + 6])
+        elif joint.nq == 2:
+            out[:, joint.idx_q] = np.cos(q[:, axis])
+            out[:, joint.idx_q + 1] = np.sin(q[:, axis])
+        else:
+            out[:, joint.idx_q] = q[:, axis]
+    return out

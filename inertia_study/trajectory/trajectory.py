@@ -1,0 +1,242 @@
+"""Trajectories: joint positions, velocities and accelerations on a time axis.
+
+Shapes (docs/conventions.md): ``t`` is ``(T,)`` in [s], strictly increasing; ``q``, ``qd``,
+``qdd`` are ``(T, n)`` in joint order, in [rad], [rad/s], [rad/s^2] (or [m], [m/s], [m/s^2]
+for prismatic joints).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from inertia_study.errors import TrajectoryError
+
+DERIVATIVE_HALF_WIDTH = 3  # samples either side of the local fit (a 7-sample window)
+DERIVATIVE_DEGREE = 3  # cubic: exact for cubic motion, unbiased qdd for quadratic motion
+_CHUNK = 65536
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A joint trajectory.
+
+    Attributes:
+        t: sample times ``(T,)`` [s], strictly increasing.
+        q: joint positions ``(T, n)``.
+        qd: joint velocities ``(T, n)``.
+        qdd: joint accelerations ``(T, n)``.
+        joint_names: the ``n`` joints, in the robot's order.
+        source: where it came from (a path or a description), for reports.
+        derivatives: how ``qd`` and ``qdd`` were obtained, said in the output.
+        notes: what reading it found worth saying (ignored joints, dropped duplicates, gaps).
+
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    joint_names: tuple[str, ...]
+    source: str = ""
+    derivatives: str = "given"
+    notes: tuple[str, ...] = ()
+
+    @property
+    def samples(self) -> int:
+        """Number of samples T."""
+        return len(self.t)
+
+    @property
+    def duration(self) -> float:
+        """``t[-1] - t[0]`` [s]."""
+        return float(self.t[-1] - self.t[0])
+
+    @property
+    def period(self) -> float:
+        """Median sample period [s]."""
+        return float(np.median(np.diff(self.t)))
+
+
+def check_time(t: np.ndarray, context: str = "") -> None:
+    """Raise unless ``t`` has at least 2 finite, strictly increasing samples."""
+    if t.ndim != 1 or len(t) < 2:
+        raise TrajectoryError(f"{context}a trajectory needs at least 2 samples, found {t.size}")
+    if not np.all(np.isfinite(t)):
+        k = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise TrajectoryError(f"{context}time is not finite at sample {k}")
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        k = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise TrajectoryError(
+            f"{context}time must be strictly increasing: sample {k} at t = {t[k]!r} s follows t = {t[k - 1]!r} s"
+        )
+
+
+def local_polynomial_derivatives(
+    t: np.ndarray, q: np.ndarray, *, half_width: int = DERIVATIVE_HALF_WIDTH, degree: int = DERIVATIVE_DEGREE
+) -> tuple[np.ndarray, np.ndarray]:
+    """First and second derivatives by local least-squares polynomials (Savitzky-Golay).
+
+    At each sample a polynomial of ``degree`` is fitted by least squares to the
+    ``2 * half_width + 1`` nearest samples (the window slides inwards at the ends) in the
+    true, possibly non-uniform, times; its derivatives at the sample are the estimates. The
+    fit is exact for polynomials up to ``degree``; a wider window averages more noise away
+    (noise in qd falls roughly as ``w^-1.5``, in qdd as ``w^-2.5`` for ``w`` samples).
+
+    Vectorised over samples: the normal equations ``G c = V^T y`` (``G`` the Hankel matrix
+    of the moments of the window's time offsets) are solved by a Cholesky factorisation
+    written out for the small ``(degree + 1)`` system, on whole arrays of samples at once.
+
+    Args:
+        t: times ``(T,)`` [s], strictly increasing.
+        q: positions ``(T, n)``.
+        half_width: samples either side of the centre.
+        degree: polynomial degree (at least 2; reduced when there are too few samples).
+
+    Returns:
+        ``(qd, qdd)``, each ``(T, n)``.
+
+    """
+    T = len(t)
+    width = min(2 * half_width + 1, T)
+    degree = min(degree, width - 1)
+    half = width // 2
+    qd = np.empty_like(q, dtype=float)
+    qdd = np.zeros_like(q, dtype=float)
+    scale = float(np.median(np.diff(t)))  # keeps the normal equations well conditioned
+    lo_in, hi_in = half, T - (width - 1 - half)  # samples whose window is centred on them
+    edges = np.r_[0:lo_in, max(lo_in, hi_in):T]
+    if edges.size:
+        start = np.clip(edges - half, 0, T - width)
+        qd[edges], qdd[edges] = _fit_window(t, q, edges, [start + j for j in range(width)], degree, scale)
+    for lo in range(lo_in, hi_in, _CHUNK):
+        hi = min(hi_in, lo + _CHUNK)
+        window = [slice(lo - half + j, hi - half + j) for j in range(width)]
+        qd[lo:hi], qdd[lo:hi] = _fit_window(t, q, slice(lo, hi), window, degree, scale)
+    return qd, qdd
+
+
+def _fit_window(t, q, centre, window, degree: int, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Derivatives at the samples ``centre`` from the samples ``window[j]``.
+
+    ``window`` holds one index array or slice per window position; moments, Cholesky, then
+    ``c_r = e_r^T G^-1 V^T y``.
+    """
+    xs = [(t[w] - t[centre]) / scale for w in window]
+    moments = [np.zeros_like(xs[0]) for _ in range(2 * degree + 1)]
+    for x in xs:
+        power = np.ones_like(x)
+        moments[0] += power
+        for p in range(1, 2 * degree + 1):
+            power = power * x
+            moments[p] += power
+    rows = (1, 2) if degree >= 2 else (1,)
+    estimates = []
+    for z in _hankel_cholesky_solve(moments, degree + 1, rows):
+        estimate = 0.0
+        for x, w in zip(xs, window):
+            weight = z[degree]
+            for a in range(degree - 1, -1, -1):  # Horner: sum_a z_a x^a
+                weight = weight * x + z[a]
+            estimate = estimate + weight[:, None] * q[w]
+        estimates.append(estimate)
+    qd = estimates[0] / scale
+    qdd = 2.0 * estimates[1] / scale**2 if degree >= 2 else np.zeros_like(qd)
+    return qd, qdd
+
+
+def _hankel_cholesky_solve(moments: list[np.ndarray], size: int, rows: tuple[int, ...]) -> list[list[np.ndarray]]:
+    """Solve ``G z = e_r`` for each ``r`` in ``rows``, ``G[a][b] = moments[a + b]``.
+
+    Every entry is an array over samples: a batch of small symmetric positive definite systems.
+    """
+    L = [[np.zeros(0)] * size for _ in range(size)]
+    for i in range(size):
+        for j in range(i + 1):
+            s = moments[i + j]
+            for p in range(j):
+                s = s - L[i][p] * L[j][p]
+            L[i][j] = np.sqrt(s) if i == j else s / L[j][j]
+    solutions = []
+    for r in rows:
+        y: list[np.ndarray] = []
+        for i in range(size):
+            s = (1.0 if i == r else 0.0) - sum((L[i][p] * y[p] for p in range(i)), np.zeros_like(moments[0]))
+            y.append(s / L[i][i])
+        z: list[np.ndarray] = [np.zeros(0)] * size
+        for i in reversed(range(size)):
+            s = y[i] - sum((L[p][i] * z[p] for p in range(i + 1, size)), np.zeros_like(moments[0]))
+            z[i] = s / L[i][i]
+        solutions.append(z)
+    return solutions
+
+
+def make_trajectory(
+    t: np.ndarray,
+    q: np.ndarray,
+    joint_names: tuple[str, ...],
+    *,
+    qd: np.ndarray | None = None,
+    qdd: np.ndarray | None = None,
+    source: str = "",
+    half_width: int = DERIVATIVE_HALF_WIDTH,
+) -> Trajectory:
+    """A validated trajectory; missing derivatives are estimated and the method recorded.
+
+    Given velocities without accelerations: ``qdd`` comes from fitting ``qd``.
+    """
+    context = f"{source}: " if source else ""
+    check_time(t, context)
+    for name, array in (("q", q), ("qd", qd), ("qdd", qdd)):
+        if array is not None and array.shape != (len(t), len(joint_names)):
+            raise TrajectoryError(
+                f"{context}{name} has shape {array.shape}, expected ({len(t)}, {len(joint_names)}) for joints "
+                f"{', '.join(joint_names)}"
+            )
+        if array is not None and not np.all(np.isfinite(array)):
+            k, axis = np.argwhere(~np.isfinite(array))[0]
+            raise TrajectoryError(f"{context}{name} of joint {joint_names[axis]!r} is not finite at sample {k}")
+    how = "given"
+    if qd is None:
+        qd, qdd_fit = local_polynomial_derivatives(t, q, half_width=half_width)
+        how = f"derived: local cubic least-squares fit over {2 * half_width + 1} samples"
+        if qdd is None:
+            qdd = qdd_fit
+        else:
+            how = "qd " + how + "; qdd given"
+    elif qdd is None:
+        qdd, _ = local_polynomial_derivatives(t, qd, half_width=half_width)
+        how = f"qd given; qdd derived: local cubic least-squares fit of qd over {2 * half_width + 1} samples"
+    return Trajectory(t=t, q=q, qd=qd, qdd=qdd, joint_names=tuple(joint_names), source=source, derivatives=how)
+
+
+def limit_violations(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> list[tuple[int, int, float, float]]:
+    """``(axis, first sample, value, limit)`` for every axis that leaves its limits."""
+    found = []
+    for axis in range(q.shape[1]):
+        below = np.flatnonzero(q[:, axis] < lower[axis])
+        above = np.flatnonzero(q[:, axis] > upper[axis])
+        firsts = [(int(below[0]), lower[axis]) if below.size else None, (int(above[0]), upper[axis]) if above.size else None]
+        hits = [f for f in firsts if f is not None]
+        if hits:
+            k, bound = min(hits)
+            found.append((axis, k, float(q[k, axis]), float(bound)))
+    return found
+
+
+def window_trajectory(trajectory: Trajectory, start: float | None = None, end: float | None = None) -> Trajectory:
+    """The samples with ``start <= t <= end`` [s] (either bound may be ``None``)."""
+    t = trajectory.t
+    keep = np.ones(len(t), dtype=bool)
+    if start is not None:
+        keep &= t >= start
+    if end is not None:
+        keep &= t <= end
+    if keep.sum() < 2:
+        raise TrajectoryError(
+            f"{trajectory.source}: the window [{start}, {end}] s keeps {int(keep.sum())} sample(s) of "
+            f"t = {t[0]:.6g} .. {t[-1]:.6g} s; a trajectory needs at least 2"
+        )
+    return replace(trajectory, t=t[keep], q=trajectory.q[keep], qd=trajectory.qd[keep], qdd=trajectory.qdd[keep])
