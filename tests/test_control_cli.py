@@ -52,12 +52,12 @@ def test_report_summary_matches_the_library(report_dir):
     _, summary = report_dir
     robot = load_robot("rl15")
     study = study_coupling(robot, read_csv_trajectory(DEMO, robot.joint_names))
-    r = robot.drives.gear_ratio
-    paper = study.elements.referred(r, "paper")
+    drives = robot.drives
+    paper = study.elements.referred(drives, "paper")
     assert summary["frame"] == "paper" and summary["joint_names"] == list(robot.joint_names)
     np.testing.assert_allclose(summary["elements"]["paper"]["max_abs"], paper.max_abs, rtol=1e-15)
     np.testing.assert_allclose(summary["elements"]["motor"]["range"],
-                               study.elements.referred(r, "motor").max - study.elements.referred(r, "motor").min,
+                               study.elements.referred(drives, "motor").max - study.elements.referred(drives, "motor").min,
                                rtol=1e-15)
     np.testing.assert_allclose(summary["coupling"]["k_max_abs"], study.coupling.k.max_abs, rtol=1e-15)
     assert summary["coupling"]["droppable"] == study.flags.droppable.tolist()

@@ -80,7 +80,7 @@ def test_bad_tuning_requests(kwargs):
 def test_loaded_plants_equal_those_built_directly(rl15_study, exported):
     model = inertia_study.load_model(exported)
     robot = rl15_study.robot
-    stats = rl15_study.elements.referred(robot.drives.gear_ratio, "motor")
+    stats = rl15_study.elements.referred(robot.drives, "motor")
     # the motor-frame diagonal is J_m + H_rigid,ii / r^2: check it against the rigid model
     H = inertia_matrices(robot, rl15_study.trajectory.q, method="crba")
     rigid = np.diagonal(H, axis1=1, axis2=2) - robot.drives.reflected_inertia
@@ -140,7 +140,7 @@ def test_round_trip_keeps_every_number(rl15_study, exported):
     mask = rl15_study.model(rl15_study.recommended).mask
     np.testing.assert_array_equal(data.mask, mask)
     assert np.isnan(data.elements["nominal"][~mask]).all()
-    stats = rl15_study.elements.referred(rl15_study.robot.drives.gear_ratio, "motor")
+    stats = rl15_study.elements.referred(rl15_study.robot.drives, "motor")
     np.testing.assert_allclose(data.elements["max"][mask], stats.max[mask], rtol=1e-15)
     assert data.source["samples"] == 2401 and data.thresholds["error_budget"] == 0.05
 

@@ -29,7 +29,7 @@ from inertia_study.analysis.coupling.simplify import (
     recommend,
 )
 from inertia_study.analysis.coupling.study import CouplingOptions, study_coupling
-from inertia_study.dynamics.inertia import inertia_matrices, refer
+from inertia_study.dynamics.inertia import inertia_matrices
 from inertia_study.io.readers.robots import load_robot
 from inertia_study.io.readers.trajectory_csv import read_csv_trajectory
 from inertia_study.trajectory.trajectory import make_trajectory
@@ -159,7 +159,7 @@ def test_normalised_coupling_is_frame_invariant_up_to_sign(rng):
     k_link = normalised_coupling(H)
     np.testing.assert_allclose(k_link, H / np.sqrt(np.einsum("tii,tjj->tij", H, H)), rtol=1e-13)
     for frame, sign in (("motor", np.sign(np.outer(r, r))), ("paper", np.sign(r)[:, None] * np.ones(robot.n))):
-        k = normalised_coupling(refer(H, r, frame))
+        k = normalised_coupling(robot.drives.refer(H, frame))
         np.testing.assert_allclose(np.abs(k), np.abs(k_link), rtol=1e-12, atol=1e-15)
         off = ~np.eye(robot.n, dtype=bool)
         np.testing.assert_allclose(k[:, off], (sign * k_link)[:, off], rtol=1e-12, atol=1e-15)
@@ -172,8 +172,8 @@ def test_k_statistics_in_each_frame_match_direct(rng):
     study = study_coupling(robot, motion)
     H = inertia_matrices(robot, motion.q, method="crba")
     for frame in ("link", "paper", "motor"):
-        k = normalised_coupling(refer(H, robot.drives.gear_ratio, frame))
-        got = study.coupling.k_in_frame(robot.drives.gear_ratio, frame)
+        k = normalised_coupling(robot.drives.refer(H, frame))
+        got = study.coupling.k_in_frame(robot.drives, frame)
         off = ~np.eye(robot.n, dtype=bool)
         np.testing.assert_allclose(got["max_abs"][off], np.abs(k).max(axis=0)[off], rtol=1e-10, atol=1e-14)
         np.testing.assert_allclose(got["min"][off], k.min(axis=0)[off], rtol=1e-9, atol=1e-15)

@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import two_link_yaml
 
 from inertia_study.dynamics.backends import BACKENDS, make_backend
-from inertia_study.dynamics.inertia import frame_scale, inertia_matrices, iter_inertia, refer
+from inertia_study.dynamics.inertia import inertia_matrices, iter_inertia
 from inertia_study.errors import UnsupportedModel
 from inertia_study.io.readers.robot_yaml import load_robot_yaml
 from inertia_study.io.readers.robots import load_robot
+from inertia_study.model.drives import Drives
 from inertia_study.model.pinocchio_model import pinocchio_configuration
 
 ROBOTS = ["rl15", "puma560", "ur5", "panda"]
@@ -106,13 +109,14 @@ def test_frames_consistent(robot, rng):
 def test_negative_gear_ratio_flips_signs():
     """Puma 560 joints 1 and 3 have negative ratios: paper rows and motor rows/columns flip."""
     r = np.array([-62.6111, 107.815, -53.7063])
+    drives = dataclasses.replace(Drives.none(3), gear_ratio=r)
     H = np.array([[[2.0, 0.3, -0.1], [0.3, 1.5, 0.2], [-0.1, 0.2, 0.8]]])
-    paper = refer(H, r, "paper")
-    motor = refer(H, r, "motor")
+    paper = drives.refer(H, "paper")
+    motor = drives.refer(H, "motor")
     assert paper[0, 0, 1] == pytest.approx(0.3 / -62.6111) and paper[0, 1, 0] == pytest.approx(0.3 / 107.815)
     assert motor[0, 0, 2] == pytest.approx(-0.1 / (62.6111 * 53.7063))  # (-)(-) = +
     assert motor[0, 0, 1] < 0 and np.all(np.diagonal(motor[0]) > 0)
-    np.testing.assert_allclose(frame_scale(r, "motor"), 1 / np.outer(r, r))
+    np.testing.assert_allclose(drives.scale("motor"), 1 / np.outer(r, r))
 
 
 def test_two_link_closed_form(write, rng):

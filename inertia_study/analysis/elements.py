@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import numpy as np
 
-SYMMETRIC_FRAMES = ("link", "motor")
+from inertia_study.model.drives import Frame
 
 
 def frame_elements(n: int, frame: str) -> tuple[np.ndarray, np.ndarray]:
     """Row and column indices ``(rows, cols)`` of the unique elements of ``frame``, row-major."""
-    if frame in SYMMETRIC_FRAMES:
+    if Frame.parse(frame).symmetric:
         return np.triu_indices(n)
     rows, cols = np.indices((n, n))
     return rows.ravel(), cols.ravel()

@@ -1,7 +1,7 @@
 """The RL15 study: statistics of every inertia-matrix element along a trajectory.
 
 Statistics accumulate chunk by chunk in the link frame; because every frame is a constant
-elementwise scaling of H (:func:`inertia_study.dynamics.inertia.frame_scale`), they map exactly onto
+elementwise scaling of H (:meth:`inertia_study.model.drives.Drives.scale`), they map exactly onto
 the ``paper`` and ``motor`` frames afterwards.
 """
 
@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from inertia_study.dynamics.backends import DEFAULT_METHOD
-from inertia_study.dynamics.inertia import CHUNK_SIZE, frame_scale, iter_inertia
+from inertia_study.dynamics.inertia import CHUNK_SIZE, iter_inertia
+from inertia_study.model.drives import Drives
 from inertia_study.model.robot import Robot
 from inertia_study.trajectory.trajectory import Trajectory
 
@@ -47,9 +48,9 @@ class ElementStats:
         lo, hi = np.diag(self.min).copy(), np.diag(self.max).copy()
         return {"min": lo, "max": hi, "ratio": hi / lo}
 
-    def referred(self, gear_ratio: np.ndarray, frame: str) -> ElementStats:
+    def referred(self, drives: Drives, frame: str) -> ElementStats:
         """These link-frame statistics in another ``frame`` (exact: a constant scaling)."""
-        scale = frame_scale(gear_ratio, frame)
+        scale = drives.scale(frame)
         lo, hi = self.min * scale, self.max * scale
         return ElementStats(
             frame=frame,

@@ -22,10 +22,10 @@ from inertia_study.cli.trajectory_options import (
     trajectory_options,
 )
 from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD
-from inertia_study.dynamics.inertia import FRAMES
 from inertia_study.io.resources import DEFAULT_TRAJECTORY
 from inertia_study.io.tables import fmt, matrix_table, table
 from inertia_study.io.writers.textfile import check_writable, write_text_atomic
+from inertia_study.model.drives import FRAMES
 from inertia_study.model.units import element_units
 
 FRAME_MEANING = {
@@ -88,7 +88,7 @@ def analyze(
             from inertia_study.io.viewer import open_viewer
 
             open_viewer(rrd or mcap)
-    stats = link_stats.referred(model.drives.gear_ratio, frame)
+    stats = link_stats.referred(model.drives, frame)
     for note in model.notes:
         warn(note)
     text = json.dumps(summary(model, motion, stats, method), indent=1) if json_out else report(model, motion, stats)

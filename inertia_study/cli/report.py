@@ -28,9 +28,9 @@ from inertia_study.cli.trajectory_options import (
     trajectory_options,
 )
 from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD
-from inertia_study.dynamics.inertia import FRAMES
 from inertia_study.io.readers.trajectories import TrajectoryOptions
 from inertia_study.io.resources import DEFAULT_TRAJECTORY
+from inertia_study.model.drives import FRAMES
 
 Robot = Annotated[str | None, typer.Option(
     help="Name in robots/, example-robot-data name, or .yaml/.urdf/.xml path (default: the program's or recording's robot, else rl15).")]

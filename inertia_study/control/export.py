@@ -21,10 +21,11 @@ from inertia_study import __version__
 from inertia_study.control.tuning import CONTROLLERS, Gains, check_request, closed_loop_poles, tune
 from inertia_study.dynamics.inertia import inertia_matrices
 from inertia_study.errors import InertiaStudyError
+from inertia_study.model.drives import Frame
 
 FORMAT = "inertia-study-model"
 VERSION = 1
-EXPORT_FRAMES = ("motor", "link")
+EXPORT_FRAMES = (Frame.MOTOR.value, Frame.LINK.value)
 BOUNDS = ("min", "nominal", "max")
 RTOL = 1e-9  # relative tolerance of the consistency checks (JSON keeps 17 digits)
 
@@ -185,7 +186,7 @@ def chosen_samples(study, at: list[float] | None = None) -> list[tuple[int, str]
 
 def frame_statistics(study, frame: str, mask: np.ndarray, nominal: str) -> dict[str, np.ndarray]:
     """Element statistics in ``frame`` with NaN where ``mask`` drops the element."""
-    stats = study.elements.referred(study.robot.drives.gear_ratio, frame)
+    stats = study.elements.referred(study.robot.drives, frame)
     values = {key: getattr(stats, key).copy() for key in ("min", "max", "mean", "std", "max_abs")}
     values["nominal"] = values[nominal].copy()
     for array in values.values():
@@ -251,7 +252,7 @@ def build_export(
         raise ExportError(f"model must be 'recommended' or one of {', '.join(names)}, found {model!r}")
     mask = study.model(chosen).mask.copy()
     elements = frame_statistics(study, frame, mask, options.nominal)
-    viscous = drives.viscous.copy() if frame == "motor" else drives.viscous * r**2
+    viscous = drives.viscous_in(frame)
     inertia = {bound: np.diag(elements[bound]).copy() for bound in BOUNDS}
     picks = chosen_samples(study, at)
     index = np.array([k for k, _ in picks], dtype=np.int64)

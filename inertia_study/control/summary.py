@@ -13,7 +13,7 @@ import numpy as np
 from inertia_study.analysis.coupling.simplify import dropped_bound, meets_budget
 from inertia_study.control.export import BOUNDS, ControllerSpec, tune_axes
 from inertia_study.control.tuning import closed_loop_poles, pair_frequency_damping
-from inertia_study.dynamics.inertia import FRAMES
+from inertia_study.model.drives import FRAMES
 from inertia_study.model.units import element_units
 
 SWEEP_STEPS = 25
@@ -41,18 +41,17 @@ def control_frame(study) -> str:
 def report_tuning(study, *, bandwidth: float, damping: float, controller: str = "pd", integral_ratio: float = 1.0) -> tuple[str, ControllerSpec]:
     """The report's per-axis controllers, tuned on the nominal inertia in :func:`control_frame`."""
     frame = control_frame(study)
-    r = study.robot.drives.gear_ratio
-    stats = study.elements.referred(r, frame)
+    stats = study.elements.referred(study.robot.drives, frame)
     inertia = {"min": np.diag(stats.min), "max": np.diag(stats.max), "nominal": np.diag(getattr(stats, study.options.nominal))}
-    viscous = study.robot.drives.viscous * (1.0 if frame == "motor" else r**2)
+    viscous = study.robot.drives.viscous_in(frame)
     spec = tune_axes(inertia, viscous, bandwidth=bandwidth, damping=damping, controller=controller, integral_ratio=integral_ratio)
     return frame, spec
 
 
 def pole_loci(study, frame: str, spec: ControllerSpec) -> list[np.ndarray]:
     """Per axis the closed-loop poles ``(SWEEP_STEPS, poles)`` as J sweeps from its min to max."""
-    stats = study.elements.referred(study.robot.drives.gear_ratio, frame)
-    viscous = study.robot.drives.viscous * (1.0 if frame == "motor" else study.robot.drives.gear_ratio**2)
+    stats = study.elements.referred(study.robot.drives, frame)
+    viscous = study.robot.drives.viscous_in(frame)
     loci = []
     for i, gains in enumerate(spec.gains):
         sweep = np.linspace(stats.min[i, i], stats.max[i, i], SWEEP_STEPS)
@@ -63,7 +62,7 @@ def pole_loci(study, frame: str, spec: ControllerSpec) -> list[np.ndarray]:
 def _elements(study) -> dict:
     out = {}
     for frame in FRAMES:
-        s = study.elements.referred(study.robot.drives.gear_ratio, frame)
+        s = study.elements.referred(study.robot.drives, frame)
         out[frame] = {
             "units": element_units(study.robot, frame),
             "max_abs": _list(s.max_abs), "min": _list(s.min), "max": _list(s.max),
@@ -74,7 +73,7 @@ def _elements(study) -> dict:
 
 def _coupling(study, frame: str) -> dict:
     c, ref = study.coupling, study.reference.values
-    k = c.k_in_frame(study.robot.drives.gear_ratio, frame)
+    k = c.k_in_frame(study.robot.drives, frame)
     share, own = c.share(ref), c.own_ratio()
     return {
         "k_max_abs": _list(k["max_abs"]), "k_min": _list(k["min"]), "k_max": _list(k["max"]),
@@ -106,7 +105,7 @@ def _models(study) -> list[dict]:
 
 
 def _controller(study, frame: str, spec: ControllerSpec) -> dict:
-    stats = study.elements.referred(study.robot.drives.gear_ratio, frame)
+    stats = study.elements.referred(study.robot.drives, frame)
     axes = []
     for i, name in enumerate(study.robot.joint_names):
         inertia = {"min": stats.min[i, i], "max": stats.max[i, i], "nominal": getattr(stats, study.options.nominal)[i, i]}
@@ -124,7 +123,7 @@ def _controller(study, frame: str, spec: ControllerSpec) -> dict:
 def coupling_summary(study, *, frame: str, tuning: tuple[str, ControllerSpec]) -> dict:
     """Everything the report shows, as one JSON-ready object (docs/coupling.md lists the keys)."""
     robot, trajectory, options = study.robot, study.trajectory, study.options
-    stats = study.elements.referred(robot.drives.gear_ratio, frame)
+    stats = study.elements.referred(robot.drives, frame)
     diagonal = stats.diagonal()
     return {
         "robot": robot.name,

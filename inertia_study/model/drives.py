@@ -1,17 +1,69 @@
-"""The drive train of every axis: gear ratio, rotor inertia and motor limits.
+"""The drive train of every axis, and every conversion between the link and the motor side.
 
+This is the one module that multiplies or divides by gear ratios (docs/conventions.md).
 Drive-train quantities are on the motor side of the gearbox unless a name says otherwise. The
 gear ratio ``r_i`` is motor angle per joint angle, so a motor turns ``r_i`` times as far as its
-joint; its sign only says which way.
+joint; its sign only says which way. With ``R = diag(r)`` and a lossless gearbox:
+
+* speed: ``w_m = R qd``; torque: ``tau_m = R^-1 tau`` (the same power on both sides);
+* inertia and viscous damping: ``J_link = R J_m R``, ``H_motor = R^-1 H R^-1``;
+* the RL15 paper's frame ``h_aij = h_ij / r_i``: motor torque per link acceleration.
+
+Frames of an inertia matrix, all elementwise scalings of H by the constant ``(n, n)`` matrix
+:meth:`Drives.scale`, so a statistic of one frame maps exactly onto the others:
+
+* ``link``  : ``H`` itself, link torque per link acceleration; symmetric.
+* ``paper`` : ``h_aij = h_ij / r_i`` (RL15, Eq. 3); not symmetric.
+* ``motor`` : ``R^-1 H R^-1``, motor torque per motor acceleration; symmetric, with diagonal
+  ``J_m,i + H_rigid,ii / r_i^2``, the effective inertia each motor sees.
+
+A negative gear ratio flips the sign of row i in ``paper`` and of row and column i in
+``motor`` (the diagonal keeps its sign: ``r_i^2 > 0``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
+from inertia_study.errors import InertiaStudyError
+
 RPM = 2.0 * np.pi / 60.0  # [rad/s] per [rev/min]
+
+
+class Frame(StrEnum):
+    """Which side of the gearbox an inertia matrix is on (the values are the CLI's words)."""
+
+    LINK = "link"
+    PAPER = "paper"
+    MOTOR = "motor"
+
+    @classmethod
+    def parse(cls, frame: str) -> Frame:
+        """The frame called ``frame``; :class:`UnknownFrame` for any other word."""
+        try:
+            return cls(frame)
+        except ValueError:
+            raise UnknownFrame(frame) from None
+
+    @property
+    def symmetric(self) -> bool:
+        """True for ``link`` and ``motor``; ``paper`` scales rows only."""
+        return self is not Frame.PAPER
+
+
+FRAMES = tuple(frame.value for frame in Frame)
+
+
+class UnknownFrame(InertiaStudyError, ValueError):
+    """A frame name other than link, paper or motor."""
+
+    parameter = "frame"
+
+    def __init__(self, frame: object) -> None:
+        super().__init__(f"unknown frame {frame!r} (choose from {', '.join(FRAMES)})")
 
 
 @dataclass(frozen=True)
@@ -65,6 +117,53 @@ class Drives:
     def reflected_inertia(self) -> np.ndarray:
         """Rotor inertia seen from the link side, ``J_m r^2`` [kg m^2], shape ``(n,)``."""
         return self.rotor_inertia * self.gear_ratio**2
+
+    def scale(self, frame: str) -> np.ndarray:
+        """The ``(n, n)`` matrix S with ``H_frame = S * H_link`` (elementwise)."""
+        r = np.asarray(self.gear_ratio, dtype=float)
+        match Frame.parse(frame):
+            case Frame.LINK:
+                return np.ones((r.size, r.size))
+            case Frame.PAPER:
+                return np.repeat((1.0 / r)[:, None], r.size, axis=1)
+            case Frame.MOTOR:
+                return 1.0 / np.outer(r, r)
+
+    def refer(self, H: np.ndarray, frame: str) -> np.ndarray:
+        """``H`` ``(..., n, n)`` from the link side into ``frame``; the same array for ``link``."""
+        if Frame.parse(frame) is Frame.LINK:
+            return H
+        return H * self.scale(frame)
+
+    def motor_torque(self, tau: np.ndarray) -> np.ndarray:
+        """Motor torque [N m] delivering the link-side torque ``tau`` ``(..., n)``: ``tau / r``."""
+        return tau / self.gear_ratio
+
+    def link_torque(self, tau_motor: np.ndarray) -> np.ndarray:
+        """Link-side torque ``(..., n)`` of the motor torque ``tau_motor`` [N m]: ``r tau_m``."""
+        return tau_motor * self.gear_ratio
+
+    def motor_speed(self, qd: np.ndarray) -> np.ndarray:
+        """Motor speed [rad/s] of the joint speed ``qd`` ``(..., n)``: ``r qd``."""
+        return qd * self.gear_ratio
+
+    def joint_speed(self, motor_speed: np.ndarray) -> np.ndarray:
+        """Joint speed ``(..., n)`` [rad/s or m/s] of the motor speed [rad/s]: ``w_m / r``."""
+        return motor_speed / self.gear_ratio
+
+    def viscous_in(self, frame: str) -> np.ndarray:
+        """Viscous friction ``(n,)`` as torque per speed in ``frame``, like H's diagonal.
+
+        ``b r^2`` (link), ``b r`` (paper: motor torque per joint speed), ``b`` (motor), with
+        ``b`` the motor-side coefficient [N m s/rad].
+        """
+        match Frame.parse(frame):
+            case Frame.LINK:
+                return self.viscous * self.gear_ratio**2
+            case Frame.PAPER:
+                return self.viscous * self.gear_ratio
+            case Frame.MOTOR:
+                return self.viscous.copy()
 
     def axis(self, i: int) -> dict[str, float | bool]:
         """The drive data of axis ``i`` as plain numbers (for tables and JSON)."""

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from inertia_study.analysis.statistics import ElementStats, _Accumulator
-from inertia_study.dynamics.inertia import frame_scale
 from inertia_study.errors import InertiaStudyError
 from inertia_study.model.drives import Drives
 
@@ -136,13 +135,13 @@ class CouplingStats:
         ref = np.asarray(reference, dtype=float)[:, None]
         return {"max": self.torque_max / ref, "rms": self.torque_rms / ref}
 
-    def k_in_frame(self, gear_ratio: np.ndarray, frame: str) -> dict[str, np.ndarray]:
+    def k_in_frame(self, drives: Drives, frame: str) -> dict[str, np.ndarray]:
         """``max_abs``, ``min`` and ``max`` of ``k_ij`` in ``frame``.
 
         The sign of element (i, j) of the frame's scaling applies: ``r_i r_j`` for ``motor``,
         ``r_i`` for ``paper`` (:func:`normalised_coupling` takes the sign of ``h_aij``).
         """
-        sign = np.sign(frame_scale(gear_ratio, frame))
+        sign = np.sign(drives.scale(frame))
         lo, hi = self.k.min * sign, self.k.max * sign
         return {"max_abs": self.k.max_abs, "min": np.minimum(lo, hi), "max": np.maximum(lo, hi)}
 
@@ -235,10 +234,11 @@ def reference_torque(drives: Drives, inertial_max: np.ndarray, *, kind: str = "r
     if kind not in REFERENCES:
         raise ThresholdError("reference", kind, f"one of {', '.join(REFERENCES)}")  # type: ignore[arg-type]
     motor = {"rated": drives.rated_torque, "max": drives.max_torque}.get(kind)
+    link = None if motor is None else np.abs(drives.link_torque(motor))
     values, basis = np.array(inertial_max, dtype=float), []
     for i in range(len(values)):
-        if motor is not None and drives.known[i] and np.isfinite(motor[i]):
-            values[i] = abs(drives.gear_ratio[i]) * motor[i]
+        if link is not None and drives.known[i] and np.isfinite(link[i]):
+            values[i] = link[i]
             basis.append(kind)
         else:
             basis.append("inertial")

@@ -12,7 +12,6 @@ import json
 from pathlib import Path
 
 from inertia_study.analysis.elements import coupling_pairs, element_names, frame_elements
-from inertia_study.dynamics.inertia import FRAMES
 from inertia_study.io.writers.outputs import AtomicOutput, write_error
 from inertia_study.io.writers.recording_topics import (
     TOPIC_COUPLING,
@@ -22,6 +21,7 @@ from inertia_study.io.writers.recording_topics import (
     TOPIC_JOINT_STATES,
     recording_topics,
 )
+from inertia_study.model.drives import FRAMES
 from inertia_study.model.robot import Robot
 
 LAYOUT_SUFFIX = ".layout.json"

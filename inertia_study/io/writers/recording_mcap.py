@@ -17,7 +17,6 @@ import numpy as np
 
 from inertia_study import __version__
 from inertia_study.analysis.elements import coupling, frame_elements
-from inertia_study.dynamics.inertia import FRAMES, frame_scale
 from inertia_study.errors import OutputError
 from inertia_study.io.codecs.jointstate_layout import MESSAGE_DEFINITION, SCHEMA_NAME
 from inertia_study.io.codecs.mcap_bulk import ZSTD_LEVEL, BulkMcapWriter
@@ -25,6 +24,7 @@ from inertia_study.io.codecs.mcap_records import filled, first_record, sample_re
 from inertia_study.io.readers.jointstate_mcap import METADATA_NAME
 from inertia_study.io.writers.outputs import AtomicOutput, write_error
 from inertia_study.io.writers.recording_topics import recording_topics
+from inertia_study.model.drives import FRAMES, Frame
 from inertia_study.model.robot import Robot
 from inertia_study.trajectory.trajectory import Trajectory
 
@@ -43,10 +43,10 @@ def flat_elements(robot: Robot) -> dict[str, tuple[np.ndarray, np.ndarray | None
     found: dict[str, tuple[np.ndarray, np.ndarray | None]] = {}
     for frame in FRAMES:
         rows, cols = frame_elements(n, frame)
-        scale = frame_scale(robot.drives.gear_ratio, frame)[rows, cols]
+        scale = robot.drives.scale(frame)[rows, cols]
         found[frame] = (rows * n + cols, None if frame == "link" else scale)
     diagonal = np.arange(n)
-    found["effective"] = (diagonal * (n + 1), frame_scale(robot.drives.gear_ratio, "motor")[diagonal, diagonal])
+    found["effective"] = (diagonal * (n + 1), robot.drives.scale(Frame.MOTOR)[diagonal, diagonal])
     return found
 
 

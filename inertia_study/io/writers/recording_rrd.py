@@ -32,9 +32,9 @@ import numpy as np
 
 from inertia_study import __version__
 from inertia_study.analysis.elements import coupling, coupling_pairs, element_names
-from inertia_study.dynamics.inertia import frame_scale
 from inertia_study.io.writers.outputs import AtomicOutput, write_error
 from inertia_study.io.writers.rerun_robot import ENTITY_ROBOT, eye_controls, robot_drawing
+from inertia_study.model.drives import Frame
 from inertia_study.model.robot import Robot
 from inertia_study.model.units import element_units
 from inertia_study.trajectory.trajectory import Trajectory
@@ -115,8 +115,8 @@ class RrdRecording:
         self.trajectory = trajectory
         self.frames = tuple(frames)
         self.colors = axis_colors(robot.n)
-        self._scales = {frame: frame_scale(robot.drives.gear_ratio, frame) for frame in self.frames}
-        self._motor = frame_scale(robot.drives.gear_ratio, "motor")
+        self._scales = {frame: robot.drives.scale(frame) for frame in self.frames}
+        self._motor = robot.drives.scale(Frame.MOTOR)
         self._pairs = coupling_pairs(robot.n)
         self._pair_names = element_names(*self._pairs, prefix="k")
         self._max_coupling = np.zeros(len(self._pair_names))

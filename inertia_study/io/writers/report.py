@@ -281,11 +281,10 @@ def build_report(
 ) -> Report:
     """The whole report of a coupling study; Table 1 and the time plots in ``frame``."""
     from inertia_study.control.summary import coupling_summary, pole_loci, report_tuning
-    from inertia_study.dynamics.inertia import frame_scale
 
     tuning = report_tuning(study, bandwidth=bandwidth, damping=damping, controller=controller, integral_ratio=integral_ratio)
     summary = coupling_summary(study, frame=frame, tuning=tuning)
     labels = [str(i + 1) for i in range(study.robot.n)]
-    scale = frame_scale(study.robot.drives.gear_ratio, frame)
+    scale = study.robot.drives.scale(frame)
     images = figures(summary, study.envelope, scale, pole_loci(study, *tuning), labels)
     return render_report(summary, images)

@@ -19,7 +19,7 @@ from inertia_study.trajectory.programs.program import AxisLimits
 def model_velocity_limits(robot: Robot) -> tuple[np.ndarray, list[str]]:
     """The robot's own speed limits ``(n,)`` (NaN when unknown) and their sources."""
     joint = np.where(np.isfinite(robot.max_velocity), robot.max_velocity, np.inf)
-    motor = robot.drives.max_speed / np.abs(robot.drives.gear_ratio)
+    motor = np.abs(robot.drives.joint_speed(robot.drives.max_speed))
     motor = np.where(np.isfinite(motor), motor, np.inf)
     velocity = np.minimum(joint, motor)
     sources = ["motor max speed / gear ratio" if m < j else "model joint limit" for j, m in zip(joint, motor)]

@@ -1,0 +1,85 @@
+"""The referral module (model/drives.py): every link <-> motor conversion against its physics.
+
+Independent routes: power is the same on both sides of a lossless gearbox
+(``tau . qd = tau_m . w_m``), kinetic energy likewise (``qd^T H qd = w_m^T H_motor w_m``), and
+each frame is H scaled by R (``H_paper = R^-1 H``, ``H_motor = R^-1 H R^-1``) as matrix products.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from inertia_study.errors import InertiaStudyError
+from inertia_study.model.drives import FRAMES, Drives, Frame, UnknownFrame
+
+PACKAGE = Path(__file__).resolve().parent.parent / "inertia_study"
+
+
+@pytest.fixture
+def drives(rng):
+    # signed ratios as on a Puma 560 (Armstrong, Khatib, Burdick 1986, via Corke): joints 1 and 3 negative
+    r = np.array([-62.6111, 107.815, -53.7063, 76.0364, 71.923, 76.686])
+    base = Drives.none(6)
+    return dataclasses.replace(base, gear_ratio=r, rotor_inertia=rng.uniform(1e-5, 3e-4, 6),
+                               viscous=rng.uniform(1e-4, 3e-3, 6), known=np.ones(6, bool))
+
+
+@pytest.fixture
+def H(rng):
+    A = rng.normal(size=(5, 6, 6))
+    return A @ A.transpose(0, 2, 1) + 6 * np.eye(6)
+
+
+def test_frames_are_matrix_products(drives, H):
+    R_inv = np.diag(1.0 / drives.gear_ratio)
+    np.testing.assert_allclose(drives.refer(H, "paper"), R_inv @ H, rtol=1e-14)
+    np.testing.assert_allclose(drives.refer(H, Frame.MOTOR), R_inv @ H @ R_inv, rtol=1e-14)
+    assert drives.refer(H, "link") is H
+
+
+def test_power_and_energy_are_the_same_on_both_sides(drives, H, rng):
+    qd, tau = rng.normal(size=(5, 6)), rng.normal(size=(5, 6))
+    w_m, tau_m = drives.motor_speed(qd), drives.motor_torque(tau)
+    np.testing.assert_allclose((tau_m * w_m).sum(axis=1), (tau * qd).sum(axis=1), rtol=1e-13)
+    motor = drives.refer(H, "motor")
+    np.testing.assert_allclose(np.einsum("ti,tij,tj->t", w_m, motor, w_m),
+                               np.einsum("ti,tij,tj->t", qd, H, qd), rtol=1e-12)
+    np.testing.assert_allclose(drives.joint_speed(w_m), qd, rtol=1e-15)
+    np.testing.assert_allclose(drives.link_torque(tau_m), tau, rtol=1e-15)
+
+
+def test_viscous_friction_refers_like_the_diagonal_of_H(drives):
+    link = drives.viscous_in("link")
+    np.testing.assert_allclose(link, drives.viscous * drives.gear_ratio**2, rtol=1e-15)
+    for frame in FRAMES:
+        np.testing.assert_allclose(drives.viscous_in(frame), np.diag(drives.scale(frame)) * link, rtol=1e-14)
+    assert np.array_equal(drives.viscous_in("motor"), drives.viscous)  # exact, not via r^2 / r^2
+
+
+def test_reflected_inertia_is_the_link_side_rotor(drives):
+    motor_diag = np.diag(drives.refer(np.diag(drives.reflected_inertia), "motor"))
+    np.testing.assert_allclose(motor_diag, drives.rotor_inertia, rtol=1e-14)
+
+
+def test_frame_words_and_errors():
+    assert [f.value for f in Frame] == list(FRAMES) == ["link", "paper", "motor"]
+    assert Frame.parse("motor") is Frame.MOTOR and f"{Frame.PAPER}" == "paper"
+    assert Frame.LINK.symmetric and Frame.MOTOR.symmetric and not Frame.PAPER.symmetric
+    with pytest.raises(UnknownFrame, match="unknown frame 'joint' .choose from link, paper, motor.") as err:
+        Drives.none(2).scale("joint")
+    assert isinstance(err.value, InertiaStudyError) and isinstance(err.value, ValueError)
+    assert err.value.parameter == "frame"
+
+
+def test_gear_ratios_are_applied_in_the_referral_module_only():
+    """grep: ``gear_ratio`` in arithmetic outside model/drives.py (readers, writers of the field excepted)."""
+    arithmetic = re.compile(r"gear_ratio\s*(\*\*|[*/])|[*/]\s*(\w+\.)*gear_ratio\b")
+    found = [f"{path.relative_to(PACKAGE)}:{number}"
+             for path in PACKAGE.rglob("*.py") if path.name != "drives.py"
+             for number, line in enumerate(path.read_text().splitlines(), 1) if arithmetic.search(line)]
+    assert found == []
