@@ -3,15 +3,59 @@
 Every error a user can cause derives from :class:`InertiaStudyError`, and also from the
 builtin it resembles, so callers can catch either. Messages say what was expected, what was
 found, and where (file, line, column, joint name); the CLI prints them as one line.
+
+A message about one of the caller's parameters names it by its parameter name, never by a
+command-line flag: the error lists the names in ``parameters`` and its message writes each as
+``{name}`` (or ``{name=value}`` for a suggested value). ``str(err)`` spells them as
+parameters (``dt``, ``time='log'``); the CLI passes its flags to :meth:`InertiaStudyError.spelled`
+(``--dt``, ``--time log``).
 """
 
 from __future__ import annotations
 
+import re
+from collections.abc import Iterable, Mapping
 from pathlib import Path
+
+_PARAMETER = re.compile(r"\{(\w+)(?:=([^{}]*))?\}")
 
 
 class InertiaStudyError(Exception):
-    """Root of the project's errors; ``str(err)`` is the one line shown to the user."""
+    """Root of the project's errors; ``str(err)`` is the one line shown to the user.
+
+    Attributes:
+        parameters: the caller's parameters the message is about, each written ``{name}`` or
+            ``{name=value}`` in the message (empty: a plain message).
+
+    """
+
+    parameters: tuple[str, ...] = ()
+
+    def __init__(self, *args: object, parameters: Iterable[str] = ()) -> None:
+        super().__init__(*args)
+        self.parameters = tuple(parameters)
+
+    def spelled(self, names: Mapping[str, str] | None = None) -> str:
+        """The message with each parameter written as ``names`` has it (a flag ``"--dt"``).
+
+        A parameter missing from ``names`` is written as itself: ``dt``, ``time='log'``.
+        """
+        text = str(self.args[0]) if len(self.args) == 1 else super().__str__()
+        if not self.parameters:
+            return text
+
+        def spell(match: re.Match) -> str:
+            name, value = match.group(1), match.group(2)
+            if name not in self.parameters:
+                return match.group(0)
+            if names and name in names:
+                return names[name] if value is None else f"{names[name]} {value}"
+            return name if value is None else f"{name}={value!r}"
+
+        return _PARAMETER.sub(spell, text)
+
+    def __str__(self) -> str:
+        return self.spelled()
 
 
 def where(path: str | Path | None, line: int | None = None, column: str | None = None) -> str:
@@ -50,13 +94,11 @@ class TrajectoryError(InertiaStudyError, ValueError):
 class JointNotFound(InertiaStudyError, KeyError):
     """A joint name that the model lacks."""
 
-    def __init__(self, name: str, joint_names: tuple[str, ...], context: str) -> None:
+    def __init__(self, name: str, joint_names: tuple[str, ...], context: str, *, parameters: Iterable[str] = ()) -> None:
         self.name = name
         self.joint_names = joint_names
-        super().__init__(f"{context}joint {name!r} is not in the model (joints: {', '.join(joint_names)})")
-
-    def __str__(self) -> str:  # KeyError would quote the message
-        return str(self.args[0])
+        super().__init__(f"{context}joint {name!r} is not in the model (joints: {', '.join(joint_names)})",
+                         parameters=parameters)
 
 
 class UnsupportedModel(InertiaStudyError, ValueError):

@@ -26,6 +26,21 @@ app = typer.Typer(
 )
 
 
+FLAGS = {  # library parameter names (InertiaStudyError.parameters) -> the options that set them
+    "at": "--at",
+    "drives": "--drives",
+    "dt": "--dt",
+    "fix": "--fix",
+    "force": "--force",
+    "frame": "--frame",
+    "method": "--method",
+    "resample": "--resample",
+    "resample_period": "--resample",
+    "time": "--time",
+    "topic": "--topic",
+}
+
+
 def fail(message: str) -> typer.Exit:
     """Print ``ERROR: message`` on stderr; return the exit to raise."""
     print(f"ERROR: {message}", file=sys.stderr)
@@ -38,14 +53,14 @@ def warn(message: str) -> None:
 
 
 def user_errors(func: Callable[..., Any]) -> Callable[..., Any]:
-    """Turn the project's errors into one line on stderr and exit status 1."""
+    """Turn the project's errors into one line on stderr and exit status 1, naming options by their flags."""
 
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return func(*args, **kwargs)
         except InertiaStudyError as err:
-            raise fail(str(err)) from None
+            raise fail(err.spelled(FLAGS)) from None
         except KeyboardInterrupt:
             raise fail("interrupted") from None
 

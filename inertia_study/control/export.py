@@ -36,7 +36,8 @@ class MissingDriveData(InertiaStudyError, ValueError):
         self.joints = joints
         super().__init__(
             f"robot {robot!r} has no drive data (gear_ratio, rotor_inertia) for joints {', '.join(joints)}: "
-            "the motor frame needs it; give --drives FILE or use --frame link"
+            "the motor frame needs it; give {drives} FILE or use {frame=link}",
+            parameters=("drives", "frame"),
         )
 
 
@@ -167,7 +168,8 @@ def chosen_samples(study, at: list[float] | None = None) -> list[tuple[int, str]
     if at:
         bad = [x for x in at if not (t[0] <= x <= t[-1])]
         if bad:
-            raise ExportError(f"--at {bad[0]!r} s lies outside the trajectory ({t[0]:.6g} .. {t[-1]:.6g} s)")
+            raise ExportError(f"{{at}} {bad[0]!r} s lies outside the trajectory ({t[0]:.6g} .. {t[-1]:.6g} s)",
+                              parameters=("at",))
         return [(int(np.abs(t - x).argmin()), f"requested t = {x:.6g} s") for x in at]
     k = study.coupling.k
     off = k.max_abs - np.eye(len(k.max_abs))
@@ -242,7 +244,7 @@ def build_export(
     check_request(bandwidth, damping, controller, integral_ratio)
     period = trajectory.period if dt is None else float(dt)
     if not (np.isfinite(period) and period > 0):
-        raise ExportError(f"--dt must be > 0 s, found {dt!r}")
+        raise ExportError(f"{{dt}} must be > 0 s, found {dt!r}", parameters=("dt",))
     drives = robot.drives
     r = drives.gear_ratio
     chosen = study.recommended if model == "recommended" else model

@@ -54,7 +54,7 @@ class CompilerNotFound(InertiaStudyError, OSError):
 
     def __init__(self, compiler: str) -> None:
         self.compiler = compiler
-        super().__init__(f"no C compiler {compiler!r} found (set $CC, or use --method symbolic)")
+        super().__init__(f"no C compiler {compiler!r} found (set $CC, or use {{method=symbolic}})", parameters=("method",))
 
 
 class CompileError(InertiaStudyError, RuntimeError):

@@ -81,7 +81,8 @@ def choose_time(recording: Recording, mode: str) -> tuple[list[np.ndarray], str 
             "header stamp (use --time log)"
         )
     if mode == "log" and not logs.any():
-        raise TrajectoryError(f"{recording.source}: the log times are zero everywhere (use --time header)")
+        raise TrajectoryError(f"{recording.source}: the log times are zero everywhere (use {{time=header}})",
+                              parameters=("time",))
     if mode == "header" or (mode == "auto" and not zero_headers):
         return [s.header_ns for s in recording.series], None
     note = None
@@ -95,7 +96,7 @@ def match_names(recording: Recording, joint_names: tuple[str, ...], fix: dict[st
     """Check the joints against the model's; the notes to report (ignored or overridden joints)."""
     for name in fix:
         if name not in joint_names:
-            raise JointNotFound(name, joint_names, "--fix: ")
+            raise JointNotFound(name, joint_names, "{fix}: ", parameters=("fix",))
     seen = {name for s in recording.series for name in s.names}
     for s in recording.series:
         if len(set(s.names)) != len(s.names):
@@ -216,7 +217,7 @@ def gap_note(t: np.ndarray) -> str | None:
 def resample(t: np.ndarray, q: np.ndarray, qd: np.ndarray | None, period: float):
     """Linear interpolation onto ``t[0] + k period`` up to ``t[-1]``."""
     if period <= 0:
-        raise TrajectoryError(f"--resample must be a period > 0 [s], found {period}")
+        raise TrajectoryError(f"{{resample_period}} must be a period > 0 [s], found {period}", parameters=("resample_period",))
     grid = t[0] + period * np.arange(int(np.floor((t[-1] - t[0]) / period + 1e-9)) + 1)
     interp = lambda values: np.column_stack([np.interp(grid, t, values[:, i]) for i in range(values.shape[1])])  # noqa: E731
     return grid, interp(q), (interp(qd) if qd is not None else None)
@@ -282,7 +283,7 @@ def recording_trajectory(
     fix = fix or {}
     source = f"{recording.source} ({recording.topic})"
     if time not in TIME_MODES:
-        raise TrajectoryError(f"--time must be one of {', '.join(TIME_MODES)}, found {time!r}")
+        raise TrajectoryError(f"{{time}} must be one of {', '.join(TIME_MODES)}, found {time!r}", parameters=("time",))
     if not recording.messages:
         raise TrajectoryError(f"{recording.source}: no messages on {recording.topic}")
     notes = list(recording.notes) + match_names(recording, joint_names, fix)

@@ -345,7 +345,8 @@ def choose_topic(scanner: _Scanner, topic: str | None, path: Path) -> _Topic:
         raise TrajectoryError(f"{path}: no {JOINT_STATE} topic (topics: {listing})")
     elif len(joint_topics) > 1:
         names = ", ".join(t.name for t in joint_topics)
-        raise TrajectoryError(f"{path}: several {JOINT_STATE} topics ({names}): choose one with --topic")
+        raise TrajectoryError(f"{path}: several {JOINT_STATE} topics ({names}): choose one with {{topic}}",
+                              parameters=("topic",))
     else:
         chosen = joint_topics[0]
     if chosen.encoding != "cdr":

@@ -39,9 +39,9 @@ class TrajectoryOptions:
     end: float | None = None
 
     def recording_only(self) -> list[str]:
-        """The recording-only options that are set, as their command-line names."""
-        used = [("--topic", self.topic is not None), ("--fix", bool(self.fix)),
-                ("--time", self.time != "auto"), ("--resample", self.resample is not None)]
+        """The names of the recording-only options that are set."""
+        used = [("topic", self.topic is not None), ("fix", bool(self.fix)),
+                ("time", self.time != "auto"), ("resample", self.resample is not None)]
         return [name for name, on in used if on]
 
 
@@ -62,7 +62,9 @@ def load_trajectory(path: Path, robot: Robot, options: TrajectoryOptions | None 
             resample_period=options.resample, start=options.start, end=options.end,
         )
     if options.recording_only():
-        raise TrajectoryError(f"{path}: {', '.join(options.recording_only())} apply to .mcap recordings only")
+        used = options.recording_only()
+        named = ", ".join(f"{{{name}}}" for name in used)
+        raise TrajectoryError(f"{path}: {named} apply to .mcap recordings only", parameters=used)
     if suffix == ".csv":
         trajectory = read_csv_trajectory(path, robot.joint_names)
     else:

@@ -39,7 +39,7 @@ def check_output(path: Path, *, inputs: Iterable[Path | str | None] = (), force:
     if path.is_dir():
         raise OutputError(f"{path}: is a directory, not a file")
     if path.exists() and not force:
-        raise OutputError(f"{path}: already exists (use --force to overwrite)")
+        raise OutputError(f"{path}: already exists (use {{force}} to overwrite)", parameters=("force",))
     return resolved
 
 
