@@ -8,7 +8,7 @@ __all__ = ["__version__", "load_model"]
 def __getattr__(name: str):
     """``load_model`` is imported on first use: python-control is slow to import."""
     if name == "load_model":
-        from inertia_study.control.model import load_model
+        from inertia_study.io.model_json import load_model
 
         return load_model
     raise AttributeError(f"module 'inertia_study' has no attribute {name!r}")

@@ -222,3 +222,42 @@ def test_not_json(tmp_path):
     path.write_text("{not json")
     with pytest.raises(ModelFormatError, match="invalid JSON"):
         read_model(path)
+
+
+def test_sections_read_back_as_dataclasses(exported):
+    data = read_model(exported)
+    again = model_from_dict(json.loads(json.dumps(model_to_dict(data))))
+    assert again.thresholds == data.thresholds and again.source == data.source
+    assert again.models.exported == data.models.exported == data.models.recommended
+    assert data.source.samples == 2401 and data.thresholds.variation.somewhat == 1.1
+    full = again.models.errors["full"]
+    np.testing.assert_array_equal(full.max_percent, data.models.errors["full"].max_percent)
+    assert full.kept_pairs == 15 and full.pd_failures == 0
+    assert json.loads(exported.read_text())["models"] == model_to_dict(data)["models"]
+
+
+def test_gear_ratio_reaches_the_control_model(rl15_study, exported, tmp_path):
+    model = inertia_study.load_model(exported)
+    np.testing.assert_array_equal([a.gear_ratio for a in model.axes], rl15_study.robot.drives.gear_ratio)
+    doubled = edit(exported, tmp_path, _set(["drives", "gear_ratio"], lambda r: [2 * x for x in r]))
+    assert inertia_study.load_model(doubled).axis("A1").gear_ratio == 2 * model.axis("A1").gear_ratio
+
+
+def test_dt_source_names_the_parameter_and_old_files_still_read(rl15_study, exported, tmp_path):
+    assert read_model(exported).dt_source == "trajectory median period"
+    path = tmp_path / "dt.json"
+    write_model(path, build_export(rl15_study, dt=0.001))
+    assert json.loads(path.read_text())["dt_source"] == "dt"
+    old = edit(path, tmp_path, _set(["dt_source"], "--dt"))  # what files said before
+    assert read_model(old).dt_source == "dt"
+
+
+def test_export_errors_name_parameters_not_flags(rl15_study):
+    from inertia_study.cli import FLAGS
+    from inertia_study.control.export import ExportError
+
+    for kwargs, parameter in ((dict(dt=0.0), "dt"), (dict(at=[99.0]), "at"), (dict(mask="tiny"), "mask")):
+        with pytest.raises(ExportError) as err:
+            build_export(rl15_study, **kwargs)
+        assert err.value.parameters == (parameter,) and "--" not in str(err.value)
+        assert str(err.value).startswith(parameter) and err.value.spelled(FLAGS).startswith(FLAGS[parameter])

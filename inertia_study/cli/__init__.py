@@ -33,6 +33,7 @@ FLAGS = {  # library parameter names (InertiaStudyError.parameters) -> the optio
     "fix": "--fix",
     "force": "--force",
     "frame": "--frame",
+    "mask": "--model",
     "method": "--method",
     "resample": "--resample",
     "resample_period": "--resample",

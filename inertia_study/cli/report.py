@@ -85,7 +85,8 @@ def export(
     trajectory: TrajectoryFile = DEFAULT_TRAJECTORY,
     drives: Drives = None,
     frame: Annotated[str, typer.Option(help="motor (torque/angle of each motor; needs drive data) or link.")] = "motor",
-    model: Annotated[str, typer.Option(help="Mask to export: recommended, full, masked, block, diagonal, constant.")] = "recommended",
+    mask: Annotated[str, typer.Option(
+        "--model", help="Mask to export: recommended, full, masked, block, diagonal, constant.")] = "recommended",
     at: Annotated[list[float] | None, typer.Option(help="Time in s of an operating point of the coupled model (repeatable).")] = None,
     dt: Annotated[float | None, typer.Option(help="Period of the sampled plants in s (default: the trajectory's).")] = None,
     bandwidth_hz: BandwidthHz = 10.0,
@@ -120,11 +121,11 @@ def export(
     study = run_study(robot, trajectory, drives, method, strict_limits, reading, needs_drives=frame == "motor",
                       torque_share=torque_share, coupling=coupling, budget=budget, budget_metric=budget_on,
                       nominal=nominal, blocks=blocks, reference=reference)
-    data = build_export(study, frame=frame, at=at, dt=dt, bandwidth=2 * np.pi * bandwidth_hz, damping=damping,
-                        controller=controller, model=model)
-    write_model(output, data)
-    print(f"wrote {output}: {data.n} axes, {data.frame} frame, model {data.models['exported']} "
-          f"({int((data.mask.sum() - data.n) // 2)} coupling pairs kept), {len(data.samples)} operating points; "
+    export = build_export(study, frame=frame, at=at, dt=dt, bandwidth=2 * np.pi * bandwidth_hz, damping=damping,
+                          controller=controller, mask=mask)
+    write_model(output, export)
+    print(f"wrote {output}: {export.n} axes, {export.frame} frame, model {export.models.exported} "
+          f"({int((export.mask.sum() - export.n) // 2)} coupling pairs kept), {len(export.samples)} operating points; "
           f"load with inertia_study.load_model({str(output)!r})")
 
 
@@ -182,7 +183,8 @@ def show_model(
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Check MODEL.json and show its per-axis plants, gains, closed-loop poles and margins."""
-    from inertia_study.control.model import load_model, model_overview
+    from inertia_study.control.model import model_overview
+    from inertia_study.io.model_json import load_model
     from inertia_study.io.tables import fmt, table
 
     overview = model_overview(load_model(path))

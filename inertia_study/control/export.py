@@ -4,8 +4,8 @@
 :class:`ModelExport` (pure: arrays in, a dataclass out); :func:`check_export` verifies that
 one is consistent, whether just built or read back from a file someone may have edited.
 The file format is documented in docs/model-format.md; reading and writing it is
-:mod:`inertia_study.io.model_json`, and python-control objects come from
-:func:`inertia_study.control.model.load_model`.
+:mod:`inertia_study.io.model_json` (whose ``load_model`` also builds the python-control
+objects of :mod:`inertia_study.control.model`).
 
 Frames: ``motor`` (torque and angle of each motor; the diagonal is the effective inertia
 ``J_m,i + H_rigid,ii / r_i^2``) or ``link`` (joint torque and angle; needs no drive data).
@@ -13,11 +13,13 @@ Frames: ``motor`` (torque and angle of each motor; the diagonal is the effective
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from typing import Any
 
 import numpy as np
 
 from inertia_study import __version__
+from inertia_study.analysis.coupling.metrics import VariationThresholds
 from inertia_study.control.tuning import CONTROLLERS, Gains, check_request, closed_loop_poles, tune
 from inertia_study.dynamics.inertia import inertia_matrices
 from inertia_study.errors import InertiaStudyError
@@ -27,6 +29,8 @@ VERSION = 1
 EXPORT_FRAMES = ("motor", "link")
 BOUNDS = ("min", "nominal", "max")
 RTOL = 1e-9  # relative tolerance of the consistency checks (JSON keeps 17 digits)
+DT_GIVEN = "dt"  # dt_source when the caller gave the period
+DT_MEDIAN = "trajectory median period"  # dt_source otherwise
 
 
 class MissingDriveData(InertiaStudyError, ValueError):
@@ -47,6 +51,98 @@ class InconsistentModel(InertiaStudyError, ValueError):
 
 class ExportError(InertiaStudyError, ValueError):
     """An export request that cannot be met (frame, period, operating point, model name)."""
+
+
+class _ByKey:
+    """``section["key"]``: a field by its MODEL.json key, as when the section was the JSON object."""
+
+    def __getitem__(self, key: str) -> Any:
+        if key not in {f.name for f in fields(self)}:  # type: ignore[arg-type]
+            raise KeyError(key)
+        return getattr(self, key)
+
+
+@dataclass(frozen=True)
+class ExportThresholds(_ByKey):
+    """The options of the coupling study that decided the model (MODEL.json ``thresholds``).
+
+    Attributes:
+        torque_share, coupling: when a pair is droppable [-] (docs/coupling.md).
+        error_budget: error budget, fraction of the reference torque [-].
+        budget_metric: ``max`` or ``rms``.
+        reference: ``rated``, ``max`` or ``inertial``.
+        variation: the ``max/min`` ratios from which an inertia varies somewhat, significantly.
+
+    """
+
+    torque_share: float
+    coupling: float
+    error_budget: float
+    budget_metric: str
+    reference: str
+    variation: VariationThresholds
+
+
+@dataclass(frozen=True)
+class SimplifiedSummary:
+    """One simplified model's torque errors along the trajectory (an entry of ``models.errors``).
+
+    Attributes:
+        label: its description.
+        kept_pairs: number of off-diagonal pairs it keeps.
+        max_percent, rms_percent: ``(n,)`` max and RMS torque error [% of the reference torque].
+        pd_failures: samples where it is not positive definite.
+
+    """
+
+    label: str
+    kept_pairs: int
+    max_percent: np.ndarray
+    rms_percent: np.ndarray
+    pd_failures: int
+
+
+@dataclass(frozen=True)
+class ModelSelection(_ByKey):
+    """The simplified models compared and the one exported (MODEL.json ``models``).
+
+    Attributes:
+        recommended: the simplest model within the error budget.
+        blocks: the block model's partition, 1-based axis numbers as in the file.
+        errors: one :class:`SimplifiedSummary` per model name, (a) full first.
+        exported: the model whose mask the export carries.
+
+    """
+
+    recommended: str
+    blocks: tuple[tuple[int, ...], ...]
+    errors: dict[str, SimplifiedSummary]
+    exported: str
+
+
+@dataclass(frozen=True)
+class RunSource(_ByKey):
+    """Where the numbers came from (MODEL.json ``source``).
+
+    Attributes:
+        robot: the robot's name; ``robot_source``, ``drives_source`` its files (or None).
+        trajectory: the trajectory's source; ``derivatives`` how its velocities were found.
+        samples, duration_s, period_s: its length [-], duration [s] and median period [s].
+        method: the inertia backend.
+        tool: ``inertia-study <version>``.
+
+    """
+
+    robot: str
+    robot_source: str | None
+    drives_source: str | None
+    trajectory: str
+    derivatives: str
+    samples: int
+    duration_s: float
+    period_s: float
+    method: str
+    tool: str
 
 
 @dataclass(frozen=True)
@@ -109,8 +205,9 @@ class ModelExport:
         reference_torque: ``(n,)`` link-side reference torque [N m]; ``reference_basis`` per axis.
         ratio, variation: ``max/min`` of each diagonal element and its wording.
         thresholds: the coupling thresholds, budget and options used.
-        models: per simplified model its errors, plus ``recommended`` and ``blocks``.
-        dt, dt_source: sample period of the sampled plants [s] and where it came from.
+        models: per simplified model its errors, the recommended and the exported one.
+        dt, dt_source: sample period of the sampled plants [s] and where it came from
+            (:data:`DT_GIVEN`: the caller's ``dt``; :data:`DT_MEDIAN`).
         samples: the coupled model's operating points.
         controller: the tuned per-axis controllers.
         source: the run: robot, files, samples, duration, method, tool version.
@@ -132,14 +229,14 @@ class ModelExport:
     reference_basis: tuple[str, ...]
     ratio: np.ndarray
     variation: tuple[str, ...]
-    thresholds: dict
-    models: dict
+    thresholds: ExportThresholds
+    models: ModelSelection
     dt: float
     dt_source: str
     samples: tuple[SamplePoint, ...]
     controller: ControllerSpec
-    source: dict
-    units: dict = field(default_factory=dict)
+    source: RunSource
+    units: dict[str, str] = field(default_factory=dict)
 
     @property
     def n(self) -> int:
@@ -220,7 +317,7 @@ def build_export(
     damping: float = 0.7,
     controller: str = "pd",
     integral_ratio: float = 1.0,
-    model: str = "recommended",
+    mask: str = "recommended",
 ) -> ModelExport:
     """The MODEL.json contents for ``study`` (a :class:`~inertia_study.analysis.coupling.study.CouplingStudy`).
 
@@ -233,7 +330,7 @@ def build_export(
         damping: damping ratio of the pair [-].
         controller: ``pd`` or ``pid``.
         integral_ratio: the PID's real pole at ``-integral_ratio * bandwidth``.
-        model: the simplified model whose mask is exported (``recommended`` or a model name).
+        mask: the simplified model whose mask is exported (``recommended`` or a model name).
 
     """
     robot, trajectory, options = study.robot, study.trajectory, study.options
@@ -247,12 +344,13 @@ def build_export(
         raise ExportError(f"{{dt}} must be > 0 s, found {dt!r}", parameters=("dt",))
     drives = robot.drives
     r = drives.gear_ratio
-    chosen = study.recommended if model == "recommended" else model
-    names = [m.name for m in study.models]
+    chosen = study.recommended if mask == "recommended" else mask
+    names = [simplified.name for simplified in study.models]
     if chosen not in names:
-        raise ExportError(f"model must be 'recommended' or one of {', '.join(names)}, found {model!r}")
-    mask = study.model(chosen).mask.copy()
-    elements = frame_statistics(study, frame, mask, options.nominal)
+        raise ExportError(f"{{mask}} must be 'recommended' or one of {', '.join(names)}, found {mask!r}",
+                          parameters=("mask",))
+    kept = study.model(chosen).mask.copy()
+    elements = frame_statistics(study, frame, kept, options.nominal)
     viscous = drives.viscous.copy() if frame == "motor" else drives.viscous * r**2
     inertia = {bound: np.diag(elements[bound]).copy() for bound in BOUNDS}
     picks = chosen_samples(study, at)
@@ -262,7 +360,7 @@ def build_export(
         frame=frame,
         joint_names=robot.joint_names,
         joint_types=robot.joint_types,
-        mask=mask,
+        mask=kept,
         elements=elements,
         nominal=options.nominal,
         gear_ratio=r.copy(),
@@ -273,65 +371,66 @@ def build_export(
         reference_basis=study.reference.basis,
         ratio=study.ratio.copy(),
         variation=study.variation,
-        thresholds=thresholds_dict(options),
-        models={**models_dict(study), "exported": chosen},
+        thresholds=export_thresholds(options),
+        models=model_selection(study, chosen),
         dt=period,
-        dt_source="trajectory median period" if dt is None else "--dt",
+        dt_source=DT_MEDIAN if dt is None else DT_GIVEN,
         samples=tuple(
             SamplePoint(int(k), float(trajectory.t[k]), reason, trajectory.q[k].copy(), matrices[m])
             for m, (k, reason) in enumerate(picks)
         ),
         controller=tune_axes(inertia, viscous, bandwidth=bandwidth, damping=damping,
                              controller=controller, integral_ratio=integral_ratio),
-        source=source_dict(study),
+        source=run_source(study),
         units=units_dict(frame, robot.joint_types),
     )
 
 
-def thresholds_dict(options) -> dict:
-    """The options of the study that decided the model, JSON-ready."""
-    return {
-        "torque_share": options.thresholds.torque_share,
-        "coupling": options.thresholds.coupling,
-        "error_budget": options.budget,
-        "budget_metric": options.budget_metric,
-        "reference": options.reference,
-        "variation": {"somewhat": options.variation.somewhat, "significantly": options.variation.significantly},
-    }
+def export_thresholds(options) -> ExportThresholds:
+    """The options of the study that decided the model (``options``: a ``CouplingOptions``)."""
+    return ExportThresholds(
+        torque_share=options.thresholds.torque_share,
+        coupling=options.thresholds.coupling,
+        error_budget=options.budget,
+        budget_metric=options.budget_metric,
+        reference=options.reference,
+        variation=options.variation,
+    )
 
 
-def models_dict(study) -> dict:
-    """Per simplified model its errors in % of the reference torque, and the recommendation."""
+def model_selection(study, exported: str) -> ModelSelection:
+    """Per simplified model its errors in % of the reference torque, the recommendation and ``exported``."""
     ref = study.reference.values
     errors = {}
-    for model in study.models:
-        e = study.errors[model.name]
-        errors[model.name] = {
-            "label": model.label,
-            "kept_pairs": model.kept_pairs,
-            "max_percent": [float(x) for x in 100 * e.max / ref],
-            "rms_percent": [float(x) for x in 100 * e.rms / ref],
-            "pd_failures": e.pd_failures,
-        }
+    for simplified in study.models:
+        e = study.errors[simplified.name]
+        errors[simplified.name] = SimplifiedSummary(
+            label=simplified.label,
+            kept_pairs=simplified.kept_pairs,
+            max_percent=100 * e.max / ref,
+            rms_percent=100 * e.rms / ref,
+            pd_failures=e.pd_failures,
+        )
     blocks = study.model("block").blocks
-    return {"recommended": study.recommended, "blocks": [[i + 1 for i in b] for b in blocks], "errors": errors}
+    return ModelSelection(recommended=study.recommended, blocks=tuple(tuple(i + 1 for i in b) for b in blocks),
+                          errors=errors, exported=exported)
 
 
-def source_dict(study) -> dict:
+def run_source(study) -> RunSource:
     """Where the numbers came from."""
     robot, trajectory = study.robot, study.trajectory
-    return {
-        "robot": robot.name,
-        "robot_source": str(robot.source) if robot.source else None,
-        "drives_source": robot.drives.source,
-        "trajectory": trajectory.source,
-        "derivatives": trajectory.derivatives,
-        "samples": trajectory.samples,
-        "duration_s": trajectory.duration,
-        "period_s": trajectory.period,
-        "method": study.method,
-        "tool": f"inertia-study {__version__}",
-    }
+    return RunSource(
+        robot=robot.name,
+        robot_source=str(robot.source) if robot.source else None,
+        drives_source=robot.drives.source,
+        trajectory=trajectory.source,
+        derivatives=trajectory.derivatives,
+        samples=trajectory.samples,
+        duration_s=trajectory.duration,
+        period_s=trajectory.period,
+        method=study.method,
+        tool=f"inertia-study {__version__}",
+    )
 
 
 def units_dict(frame: str, joint_types: tuple[str, ...]) -> dict:
@@ -356,88 +455,88 @@ def _close(a, b) -> bool:
     return a.shape == b.shape and bool(np.allclose(a, b, rtol=RTOL, atol=RTOL * scale))
 
 
-def check_export(model: ModelExport) -> None:
-    """Raise :class:`InconsistentModel` naming the first contradiction in ``model``."""
-    n = model.n
+def check_export(export: ModelExport) -> None:
+    """Raise :class:`InconsistentModel` naming the first contradiction in ``export``."""
+    n = export.n
     fail = InconsistentModel
-    if model.frame not in EXPORT_FRAMES:
-        raise fail(f"frame must be one of {', '.join(EXPORT_FRAMES)}, found {model.frame!r}")
-    _check_shapes(model)
-    mask = model.mask
+    if export.frame not in EXPORT_FRAMES:
+        raise fail(f"frame must be one of {', '.join(EXPORT_FRAMES)}, found {export.frame!r}")
+    _check_shapes(export)
+    mask = export.mask
     if not np.array_equal(mask, mask.T) or not mask.diagonal().all():
         raise fail("mask must be symmetric with every diagonal element kept")
-    for key, values in model.elements.items():
+    for key, values in export.elements.items():
         if np.isnan(values[mask]).any() or not np.isnan(values[~mask]).all():
             raise fail(f"elements.{key} must have a number exactly where the mask keeps the element")
-    lo, nom, hi = (model.elements[k] for k in BOUNDS)
+    lo, nom, hi = (export.elements[k] for k in BOUNDS)
     slack = RTOL * np.nanmax(np.abs(hi))
     for i, j in zip(*np.nonzero(mask), strict=True):
         if not (lo[i, j] - slack <= nom[i, j] <= hi[i, j] + slack):
             raise fail(f"element ({i + 1}, {j + 1}): nominal {nom[i, j]!r} is not within [min {lo[i, j]!r}, max {hi[i, j]!r}]")
-    if not _close(nom[mask], model.elements[model.nominal][mask]):
-        raise fail(f"elements.nominal differs from elements.{model.nominal} (nominal = {model.nominal!r})")
-    _check_axes(model)
-    _check_samples(model)
-    _check_controller(model)
-    if not (np.isfinite(model.dt) and model.dt > 0):
-        raise fail(f"dt must be > 0 s, found {model.dt!r}")
-    if len(model.variation) != n:
+    if not _close(nom[mask], export.elements[export.nominal][mask]):
+        raise fail(f"elements.nominal differs from elements.{export.nominal} (nominal = {export.nominal!r})")
+    _check_axes(export)
+    _check_samples(export)
+    _check_controller(export)
+    if not (np.isfinite(export.dt) and export.dt > 0):
+        raise fail(f"dt must be > 0 s, found {export.dt!r}")
+    if len(export.variation) != n:
         raise fail(f"variation must have {n} entries")
 
 
-def _check_shapes(model: ModelExport) -> None:
-    n = model.n
-    if n < 1 or len(model.joint_types) != n or len(set(model.joint_names)) != n:
+def _check_shapes(export: ModelExport) -> None:
+    n = export.n
+    if n < 1 or len(export.joint_types) != n or len(set(export.joint_names)) != n:
         raise InconsistentModel("joint_names must be distinct and match joint_types in number")
-    arrays = {"mask": model.mask, **{f"elements.{k}": v for k, v in model.elements.items()}}
+    arrays = {"mask": export.mask, **{f"elements.{k}": v for k, v in export.elements.items()}}
     for name, array in arrays.items():
         if np.shape(array) != (n, n):
             raise InconsistentModel(f"{name} must be {n} x {n} (one row per joint), found {np.shape(array)}")
     for name in ("gear_ratio", "rotor_inertia", "viscous", "rated_torque", "reference_torque", "ratio"):
-        if np.shape(getattr(model, name)) != (n,):
-            raise InconsistentModel(f"{name} must have {n} entries (one per joint), found {np.shape(getattr(model, name))}")
-    missing = [k for k in (*BOUNDS, "mean") if k not in model.elements]
+        if np.shape(getattr(export, name)) != (n,):
+            raise InconsistentModel(f"{name} must have {n} entries (one per joint), found {np.shape(getattr(export, name))}")
+    missing = [k for k in (*BOUNDS, "mean") if k not in export.elements]
     if missing:
         raise InconsistentModel(f"elements lacks {', '.join(missing)}")
 
 
-def _check_axes(model: ModelExport) -> None:
+def _check_axes(export: ModelExport) -> None:
     fail = InconsistentModel
-    J = model.inertia("min")
+    J = export.inertia("min")
     if not (J > 0).all():
         i = int(np.argmin(J))
-        raise fail(f"axis {model.joint_names[i]!r}: minimum inertia {J[i]!r} must be > 0")
-    if not (np.isfinite(model.gear_ratio).all() and (model.gear_ratio != 0).all()):
+        raise fail(f"axis {export.joint_names[i]!r}: minimum inertia {J[i]!r} must be > 0")
+    if not (np.isfinite(export.gear_ratio).all() and (export.gear_ratio != 0).all()):
         raise fail("gear_ratio must be finite and non-zero on every axis")
-    if (model.rotor_inertia < 0).any() or (model.viscous < 0).any():
+    if (export.rotor_inertia < 0).any() or (export.viscous < 0).any():
         raise fail("rotor_inertia and viscous must be >= 0")
-    if model.frame == "motor":
-        below = np.flatnonzero(J < model.rotor_inertia * (1 - RTOL))
+    if export.frame == "motor":
+        below = np.flatnonzero(J < export.rotor_inertia * (1 - RTOL))
         if below.size:
             i = int(below[0])
             raise fail(
-                f"axis {model.joint_names[i]!r}: effective motor inertia {J[i]!r} is below the rotor inertia "
-                f"{model.rotor_inertia[i]!r} (the motor frame's diagonal is J_m + H_rigid,ii / r^2)"
+                f"axis {export.joint_names[i]!r}: effective motor inertia {J[i]!r} is below the rotor inertia "
+                f"{export.rotor_inertia[i]!r} (the motor frame's diagonal is J_m + H_rigid,ii / r^2)"
             )
-    ratio = model.inertia("max") / J
-    if not _close(model.ratio, ratio):
+    ratio = export.inertia("max") / J
+    if not _close(export.ratio, ratio):
         raise fail("ratio must be the max/min of each diagonal element")
 
 
-def _check_samples(model: ModelExport) -> None:
+def _check_samples(export: ModelExport) -> None:
     fail = InconsistentModel
-    lo, hi = model.elements["min"], model.elements["max"]
-    total = model.source.get("samples")
-    for point in model.samples:
+    lo, hi = export.elements["min"], export.elements["max"]
+    total = export.source.samples
+    for point in export.samples:
         M = point.inertia
-        if np.shape(M) != (model.n, model.n) or np.shape(point.q) != (model.n,):
-            raise fail(f"sample {point.index}: inertia must be {model.n} x {model.n} and q {model.n} long")
+        if np.shape(M) != (export.n, export.n) or np.shape(point.q) != (export.n,):
+            raise fail(f"sample {point.index}: inertia must be {export.n} x {export.n} and q {export.n} long")
         if not _close(M, M.T):
             raise fail(f"sample {point.index}: inertia matrix is not symmetric")
         if np.linalg.eigvalsh(M)[0] <= 0:
             raise fail(f"sample {point.index}: inertia matrix is not positive definite")
         slack = 1e-9 * np.abs(M).max()
-        kept = model.mask
+        kept = export.mask
         outside = kept & ((M < lo - slack) | (M > hi + slack))
         if outside.any():
             i, j = (int(x) for x in np.argwhere(outside)[0])
@@ -446,23 +545,23 @@ def _check_samples(model: ModelExport) -> None:
             raise fail(f"sample index {point.index} is outside the trajectory's {total} samples")
 
 
-def _check_controller(model: ModelExport) -> None:
-    spec = model.controller
+def _check_controller(export: ModelExport) -> None:
+    spec = export.controller
     if spec.kind not in CONTROLLERS:
         raise InconsistentModel(f"controller.kind must be one of {', '.join(CONTROLLERS)}, found {spec.kind!r}")
     try:
         check_request(spec.bandwidth, spec.damping, spec.kind, spec.integral_ratio)
     except InertiaStudyError as err:
         raise InconsistentModel(f"controller: {err}") from None
-    if len(spec.gains) != model.n:
-        raise InconsistentModel(f"controller.gains must have {model.n} entries")
-    nominal = model.inertia("nominal")
+    if len(spec.gains) != export.n:
+        raise InconsistentModel(f"controller.gains must have {export.n} entries")
+    nominal = export.inertia("nominal")
     for i, gains in enumerate(spec.gains):
-        expected = tune(nominal[i], model.viscous[i], bandwidth=spec.bandwidth, damping=spec.damping,
+        expected = tune(nominal[i], export.viscous[i], bandwidth=spec.bandwidth, damping=spec.damping,
                         controller=spec.kind, integral_ratio=spec.integral_ratio)
         if not _close([gains.kp, gains.kd, gains.ki], [expected.kp, expected.kd, expected.ki]):
             raise InconsistentModel(
-                f"controller gains of axis {model.joint_names[i]!r} do not follow from its nominal inertia, "
+                f"controller gains of axis {export.joint_names[i]!r} do not follow from its nominal inertia, "
                 "viscous friction, bandwidth and damping"
             )
 

@@ -1,7 +1,9 @@
 """python-control objects from MODEL.json: per-axis plants, controllers and the coupled model.
 
-``load_model(path)`` reads a file written by ``inertia-study export`` and returns a
-:class:`ControlModel`. In the ``motor`` frame every system goes from motor torque ``tau``
+:func:`build_control_model` turns the contents of a file written by ``inertia-study export``
+(a :class:`~inertia_study.control.export.ModelExport`) into a :class:`ControlModel`;
+``inertia_study.load_model(path)`` (:func:`inertia_study.io.model_json.load_model`) reads the
+file and calls it. In the ``motor`` frame every system goes from motor torque ``tau``
 [N m] to motor angle ``theta`` [rad]; in the ``link`` frame from joint torque to joint angle.
 
 * per axis, at the ``min``, ``nominal`` and ``max`` effective inertia J over the trajectory,
@@ -18,13 +20,11 @@ python-control is imported here only (it imports matplotlib.pyplot eagerly).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from inertia_study.control.export import BOUNDS, ModelExport
 from inertia_study.control.tuning import Gains, tune
-from inertia_study.io.model_json import read_model
 
 
 @dataclass(frozen=True)
@@ -47,6 +47,8 @@ class AxisControl:
 
     Attributes:
         name: the joint.
+        gear_ratio: r [-], the file's ``drives.gear_ratio``: the motor turns r times the joint
+            (motor angle = r x joint angle, joint torque = r x motor torque, efficiency 1).
         inertia: ``{"min", "nominal", "max"}`` effective inertia [kg m^2].
         viscous: B [N m s/rad].
         plant, sampled: ``G(s)`` and its zero-order-hold discretisation, by bound.
@@ -60,6 +62,7 @@ class AxisControl:
     """
 
     name: str
+    gear_ratio: float
     inertia: dict[str, float]
     viscous: float
     plant: dict
@@ -86,7 +89,7 @@ class OperatingPoint:
 
 @dataclass(frozen=True)
 class ControlModel:
-    """What :func:`load_model` returns.
+    """What ``inertia_study.load_model`` returns.
 
     Attributes:
         export: the file's contents.
@@ -169,22 +172,23 @@ def margins(loop) -> Margins:
     return Margins(float(gm), float(pm), float(wpc), float(wgc))
 
 
-def axis_control(model: ModelExport, i: int, gains: Gains, kind: str) -> AxisControl:
-    """Every object of axis ``i`` built from ``model`` and the gains."""
+def axis_control(export: ModelExport, i: int, gains: Gains, kind: str) -> AxisControl:
+    """Every object of axis ``i`` built from ``export`` and the gains."""
     import control as ct
 
-    name = model.joint_names[i]
-    inertia = {bound: float(model.inertia(bound)[i]) for bound in BOUNDS}
-    B = float(model.viscous[i])
+    name = export.joint_names[i]
+    inertia = {bound: float(export.inertia(bound)[i]) for bound in BOUNDS}
+    B = float(export.viscous[i])
     C = controller(gains, kind, name)
     plants = {bound: plant(J, B, name, bound) for bound, J in inertia.items()}
     loops = {bound: ct.feedback(C * G, 1) for bound, G in plants.items()}
     return AxisControl(
         name=name,
+        gear_ratio=float(export.gear_ratio[i]),
         inertia=inertia,
         viscous=B,
         plant=plants,
-        sampled={bound: ct.sample_system(G, model.dt, "zoh") for bound, G in plants.items()},
+        sampled={bound: ct.sample_system(G, export.dt, "zoh") for bound, G in plants.items()},
         gains=gains,
         controller=C,
         closed_loop=loops,
@@ -195,74 +199,52 @@ def axis_control(model: ModelExport, i: int, gains: Gains, kind: str) -> AxisCon
 
 
 def build_control_model(
-    model: ModelExport,
+    export: ModelExport,
     *,
     bandwidth: float | None = None,
     damping: float | None = None,
     controller: str | None = None,
     integral_ratio: float | None = None,
 ) -> ControlModel:
-    """python-control objects for ``model``; a given bandwidth, damping or controller re-tunes."""
+    """python-control objects for ``export``; a given bandwidth, damping or controller re-tunes."""
     import control as ct
 
-    spec = model.controller
+    spec = export.controller
     kind = controller or spec.kind
     gains = spec.gains
     if any(x is not None for x in (bandwidth, damping, controller, integral_ratio)):
-        nominal = model.inertia("nominal")
+        nominal = export.inertia("nominal")
         gains = tuple(
-            tune(nominal[i], model.viscous[i],
+            tune(nominal[i], export.viscous[i],
                  bandwidth=spec.bandwidth if bandwidth is None else bandwidth,
                  damping=spec.damping if damping is None else damping,
                  controller=kind,
                  integral_ratio=spec.integral_ratio if integral_ratio is None else integral_ratio)
-            for i in range(model.n)
+            for i in range(export.n)
         )
-    axes = tuple(axis_control(model, i, gains[i], kind) for i in range(model.n))
+    axes = tuple(axis_control(export, i, gains[i], kind) for i in range(export.n))
     points = []
-    for p in model.samples:
-        system = coupled_system(p.inertia, model.viscous, model.joint_names)
-        points.append(OperatingPoint(p.index, p.t, p.reason, p.inertia, system, ct.sample_system(system, model.dt, "zoh")))
+    for p in export.samples:
+        system = coupled_system(p.inertia, export.viscous, export.joint_names)
+        points.append(OperatingPoint(p.index, p.t, p.reason, p.inertia, system, ct.sample_system(system, export.dt, "zoh")))
     return ControlModel(
-        export=model, frame=model.frame, dt=model.dt, axes=axes, points=tuple(points), controller=kind,
+        export=export, frame=export.frame, dt=export.dt, axes=axes, points=tuple(points), controller=kind,
         bandwidth=spec.bandwidth if bandwidth is None else float(bandwidth),
         damping=spec.damping if damping is None else float(damping),
     )
 
 
-def load_model(
-    path: str | Path,
-    *,
-    bandwidth: float | None = None,
-    damping: float | None = None,
-    controller: str | None = None,
-    integral_ratio: float | None = None,
-) -> ControlModel:
-    """Read MODEL.json and build its python-control objects (:class:`ControlModel`).
-
-    Args:
-        path: a file written by ``inertia-study export``.
-        bandwidth: re-tune every axis for this natural frequency [rad/s] (default: the file's).
-        damping: re-tune for this damping ratio (default: the file's).
-        controller: ``pd`` or ``pid`` (default: the file's).
-        integral_ratio: PID real pole at ``-integral_ratio * bandwidth`` (default: the file's).
-
-    """
-    return build_control_model(
-        read_model(Path(path)), bandwidth=bandwidth, damping=damping, controller=controller, integral_ratio=integral_ratio
-    )
-
-
-def model_overview(model: ControlModel) -> dict:
+def model_overview(control_model: ControlModel) -> dict:
     """Per axis the numbers a designer checks first, JSON-ready (``None`` for inf or NaN)."""
 
     def num(x: float) -> float | None:
         return float(x) if np.isfinite(x) else None
 
     axes = []
-    for a in model.axes:
+    for a in control_model.axes:
         axes.append({
             "name": a.name,
+            "gear_ratio": a.gear_ratio,
             "inertia": a.inertia,
             "viscous": a.viscous,
             "kp": a.gains.kp, "kd": a.gains.kd, "ki": a.gains.ki,
@@ -272,7 +254,7 @@ def model_overview(model: ControlModel) -> dict:
             "bandwidth": {b: num(a.bandwidth[b]) for b in BOUNDS},
         })
     return {
-        "frame": model.frame, "dt": model.dt, "model": model.export.models.get("exported"),
-        "controller": model.controller, "bandwidth": model.bandwidth, "damping": model.damping,
-        "axes": axes, "operating_points": [{"index": p.index, "t": p.t, "reason": p.reason} for p in model.points],
+        "frame": control_model.frame, "dt": control_model.dt, "model": control_model.export.models.exported,
+        "controller": control_model.controller, "bandwidth": control_model.bandwidth, "damping": control_model.damping,
+        "axes": axes, "operating_points": [{"index": p.index, "t": p.t, "reason": p.reason} for p in control_model.points],
     }

@@ -5,7 +5,8 @@ The file is one JSON object with ``"format": "inertia-study-model"`` and an inte
 gave, an element the mask drops) are ``null``; complex poles are ``[re, im]`` pairs.
 Reading checks the structure here and the numbers with
 :func:`inertia_study.control.export.check_export`, so an edited file that contradicts itself
-is refused with one line naming the field.
+is refused with one line naming the field. :func:`load_model` (``inertia_study.load_model``)
+reads a file and builds its python-control objects (:mod:`inertia_study.control.model`).
 """
 
 from __future__ import annotations
@@ -17,21 +18,29 @@ from typing import Any
 
 import numpy as np
 
+from inertia_study.analysis.coupling.metrics import VariationThresholds
 from inertia_study.control.export import (
     BOUNDS,
+    DT_GIVEN,
     FORMAT,
     VERSION,
     ControllerSpec,
+    ExportThresholds,
     InconsistentModel,
     ModelExport,
+    ModelSelection,
+    RunSource,
     SamplePoint,
+    SimplifiedSummary,
     check_export,
 )
+from inertia_study.control.model import ControlModel, build_control_model
 from inertia_study.control.tuning import Gains
 from inertia_study.errors import InertiaStudyError
 from inertia_study.io.writers.textfile import write_text_atomic
 
 ELEMENT_KEYS = ("nominal", "min", "max", "mean", "std", "max_abs")
+OLD_DT_GIVEN = "--dt"  # dt_source of files written before it named the parameter
 
 
 class ModelFormatError(InertiaStudyError, ValueError):
@@ -54,35 +63,68 @@ def _poles(poles: np.ndarray) -> list[list[float]]:
     return [[float(p.real), float(p.imag)] for p in poles]
 
 
-def model_to_dict(model: ModelExport) -> dict[str, Any]:
-    """The JSON object of ``model``."""
-    spec = model.controller
+def _thresholds(thresholds: ExportThresholds) -> dict[str, Any]:
+    variation = thresholds.variation
+    return {
+        "torque_share": thresholds.torque_share,
+        "coupling": thresholds.coupling,
+        "error_budget": thresholds.error_budget,
+        "budget_metric": thresholds.budget_metric,
+        "reference": thresholds.reference,
+        "variation": {"somewhat": variation.somewhat, "significantly": variation.significantly},
+    }
+
+
+def _models(models: ModelSelection) -> dict[str, Any]:
+    errors = {
+        name: {
+            "label": e.label,
+            "kept_pairs": e.kept_pairs,
+            "max_percent": [float(x) for x in e.max_percent],
+            "rms_percent": [float(x) for x in e.rms_percent],
+            "pd_failures": e.pd_failures,
+        }
+        for name, e in models.errors.items()
+    }
+    blocks = [list(block) for block in models.blocks]
+    return {"recommended": models.recommended, "blocks": blocks, "errors": errors, "exported": models.exported}
+
+
+def _source(source: RunSource) -> dict[str, Any]:
+    keys = ("robot", "robot_source", "drives_source", "trajectory", "derivatives", "samples", "duration_s",
+            "period_s", "method", "tool")
+    return {key: getattr(source, key) for key in keys}
+
+
+def model_to_dict(export: ModelExport) -> dict[str, Any]:
+    """The JSON object of ``export``."""
+    spec = export.controller
     return {
         "format": FORMAT,
         "version": VERSION,
-        "frame": model.frame,
-        "units": model.units,
-        "joint_names": list(model.joint_names),
-        "joint_types": list(model.joint_types),
-        "source": model.source,
-        "thresholds": model.thresholds,
+        "frame": export.frame,
+        "units": export.units,
+        "joint_names": list(export.joint_names),
+        "joint_types": list(export.joint_types),
+        "source": _source(export.source),
+        "thresholds": _thresholds(export.thresholds),
         "drives": {
-            "gear_ratio": _vector(model.gear_ratio),
-            "rotor_inertia": _vector(model.rotor_inertia),
-            "viscous": _vector(model.viscous),
-            "rated_torque": _vector(model.rated_torque),
+            "gear_ratio": _vector(export.gear_ratio),
+            "rotor_inertia": _vector(export.rotor_inertia),
+            "viscous": _vector(export.viscous),
+            "rated_torque": _vector(export.rated_torque),
         },
-        "reference_torque": {"values": _vector(model.reference_torque), "basis": list(model.reference_basis)},
-        "variation": {"ratio": _vector(model.ratio), "class": list(model.variation)},
-        "nominal": model.nominal,
-        "mask": [[bool(x) for x in row] for row in model.mask],
-        "elements": {key: _matrix(model.elements[key]) for key in ELEMENT_KEYS},
-        "models": model.models,
-        "dt": model.dt,
-        "dt_source": model.dt_source,
+        "reference_torque": {"values": _vector(export.reference_torque), "basis": list(export.reference_basis)},
+        "variation": {"ratio": _vector(export.ratio), "class": list(export.variation)},
+        "nominal": export.nominal,
+        "mask": [[bool(x) for x in row] for row in export.mask],
+        "elements": {key: _matrix(export.elements[key]) for key in ELEMENT_KEYS},
+        "models": _models(export.models),
+        "dt": export.dt,
+        "dt_source": export.dt_source,
         "samples": [
             {"index": p.index, "t": p.t, "reason": p.reason, "q": _vector(p.q), "inertia": _matrix(p.inertia)}
-            for p in model.samples
+            for p in export.samples
         ],
         "controller": {
             "kind": spec.kind,
@@ -95,10 +137,10 @@ def model_to_dict(model: ModelExport) -> dict[str, Any]:
     }
 
 
-def write_model(path: Path, model: ModelExport) -> None:
-    """Write ``model`` to ``path`` atomically (a failed write leaves no file under ``path``)."""
-    check_export(model)
-    write_text_atomic(path, json.dumps(model_to_dict(model), indent=1, allow_nan=False) + "\n")
+def write_model(path: Path, export: ModelExport) -> None:
+    """Write ``export`` to ``path`` atomically (a failed write leaves no file under ``path``)."""
+    check_export(export)
+    write_text_atomic(path, json.dumps(model_to_dict(export), indent=1, allow_nan=False) + "\n")
 
 
 class _Fields:
@@ -126,11 +168,21 @@ class _Fields:
             raise ModelFormatError(f"{self._name(key)} must be a number, found {value!r}")
         return float(value)
 
-    def text(self, key: str) -> str:
+    def integer(self, key: str) -> int:
         value = self.get(key)
-        if not isinstance(value, str):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ModelFormatError(f"{self._name(key)} must be an integer, found {value!r}")
+        return value
+
+    def text(self, key: str, *, optional: bool = False) -> str:
+        value = self.get(key)
+        if not (isinstance(value, str) or (optional and value is None)):
             raise ModelFormatError(f"{self._name(key)} must be a string, found {value!r}")
         return value
+
+    def items(self) -> list[tuple[str, _Fields]]:
+        """The members of an object of objects, each as :class:`_Fields`."""
+        return [(key, _Fields(value, self._name(key))) for key, value in self.data.items()]
 
     def array(self, key: str, ndim: int, *, dtype: type = float) -> np.ndarray:
         """A rectangular ``ndim``-dimensional list of numbers (``null`` is NaN) or of booleans."""
@@ -186,6 +238,59 @@ def _controller(fields: _Fields) -> ControllerSpec:
     )
 
 
+def _thresholds_from(fields: _Fields) -> ExportThresholds:
+    variation = fields.sub("variation")
+    try:
+        bounds = VariationThresholds(somewhat=variation.number("somewhat"), significantly=variation.number("significantly"))
+    except (ValueError, TypeError) as err:
+        raise ModelFormatError(f"thresholds.variation: {err}") from None
+    return ExportThresholds(
+        torque_share=fields.number("torque_share"),
+        coupling=fields.number("coupling"),
+        error_budget=fields.number("error_budget"),
+        budget_metric=fields.text("budget_metric"),
+        reference=fields.text("reference"),
+        variation=bounds,
+    )
+
+
+def _models_from(fields: _Fields) -> ModelSelection:
+    blocks = fields.get("blocks")
+    if not (isinstance(blocks, list) and all(isinstance(b, list) and all(type(i) is int for i in b) for b in blocks)):
+        raise ModelFormatError("models.blocks must be a list of lists of axis numbers")
+    errors = {
+        name: SimplifiedSummary(
+            label=e.text("label"),
+            kept_pairs=e.integer("kept_pairs"),
+            max_percent=e.array("max_percent", 1),
+            rms_percent=e.array("rms_percent", 1),
+            pd_failures=e.integer("pd_failures"),
+        )
+        for name, e in fields.sub("errors").items()
+    }
+    return ModelSelection(
+        recommended=fields.text("recommended"),
+        blocks=tuple(tuple(b) for b in blocks),
+        errors=errors,
+        exported=fields.text("exported"),
+    )
+
+
+def _source_from(fields: _Fields) -> RunSource:
+    return RunSource(
+        robot=fields.text("robot"),
+        robot_source=fields.text("robot_source", optional=True),
+        drives_source=fields.text("drives_source", optional=True),
+        trajectory=fields.text("trajectory"),
+        derivatives=fields.text("derivatives"),
+        samples=fields.integer("samples"),
+        duration_s=fields.number("duration_s"),
+        period_s=fields.number("period_s"),
+        method=fields.text("method"),
+        tool=fields.text("tool"),
+    )
+
+
 def _samples(value: Any) -> tuple[SamplePoint, ...]:
     if not isinstance(value, list):
         raise ModelFormatError("samples must be a list")
@@ -211,7 +316,8 @@ def model_from_dict(data: Any) -> ModelExport:
         raise ModelFormatError("joint_types must be a list of strings")
     drives, reference, variation = root.sub("drives"), root.sub("reference_torque"), root.sub("variation")
     elements = root.sub("elements")
-    model = ModelExport(
+    dt_source = root.text("dt_source")
+    export = ModelExport(
         frame=root.text("frame"),
         joint_names=tuple(names),
         joint_types=tuple(types),
@@ -226,19 +332,19 @@ def model_from_dict(data: Any) -> ModelExport:
         reference_basis=tuple(reference.get("basis")),
         ratio=variation.array("ratio", 1),
         variation=tuple(variation.get("class")),
-        thresholds=root.sub("thresholds").data,
-        models=root.sub("models").data,
+        thresholds=_thresholds_from(root.sub("thresholds")),
+        models=_models_from(root.sub("models")),
         dt=root.number("dt"),
-        dt_source=root.text("dt_source"),
+        dt_source=DT_GIVEN if dt_source == OLD_DT_GIVEN else dt_source,
         samples=_samples(root.get("samples")),
         controller=_controller(root.sub("controller")),
-        source=root.sub("source").data,
+        source=_source_from(root.sub("source")),
         units=root.sub("units").data,
     )
-    if model.nominal not in ("mean", "max", "min"):
-        raise ModelFormatError(f"nominal must be mean, max or min, found {model.nominal!r}")
-    check_export(model)
-    return model
+    if export.nominal not in ("mean", "max", "min"):
+        raise ModelFormatError(f"nominal must be mean, max or min, found {export.nominal!r}")
+    check_export(export)
+    return export
 
 
 def read_model(path: Path) -> ModelExport:
@@ -257,3 +363,26 @@ def read_model(path: Path) -> ModelExport:
         return model_from_dict(data)
     except (ModelFormatError, InconsistentModel) as err:
         raise ModelFormatError(f"{path}: {err}") from None
+
+
+def load_model(
+    path: str | Path,
+    *,
+    bandwidth: float | None = None,
+    damping: float | None = None,
+    controller: str | None = None,
+    integral_ratio: float | None = None,
+) -> ControlModel:
+    """Read MODEL.json and build its python-control objects (:class:`~inertia_study.control.model.ControlModel`).
+
+    Args:
+        path: a file written by ``inertia-study export``.
+        bandwidth: re-tune every axis for this natural frequency [rad/s] (default: the file's).
+        damping: re-tune for this damping ratio (default: the file's).
+        controller: ``pd`` or ``pid`` (default: the file's).
+        integral_ratio: PID real pole at ``-integral_ratio * bandwidth`` (default: the file's).
+
+    """
+    return build_control_model(
+        read_model(Path(path)), bandwidth=bandwidth, damping=damping, controller=controller, integral_ratio=integral_ratio
+    )
