@@ -1,4 +1,4 @@
-"""Inertia-matrix elements as recorded: which ones, their names, couplings, effective inertia.
+"""Inertia-matrix elements as recorded: which ones, their names, couplings.
 
 Pure numpy on chunks of the matrix series (time on axis 0). Element ``(i, j)`` is named
 ``h_<i+1>_<j+1>`` (1-based, row = the axis whose torque, column = the axis whose
@@ -36,11 +36,6 @@ def element_names(rows: np.ndarray, cols: np.ndarray, prefix: str = "h") -> list
     return [f"{prefix}_{i + 1}_{j + 1}" for i, j in zip(rows.tolist(), cols.tolist(), strict=True)]
 
 
-def select_elements(H: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """The elements ``H[:, rows, cols]`` of a chunk ``(k, n, n)`` as ``(k, len(rows))``."""
-    return H[:, rows, cols]
-
-
 def coupling(H: np.ndarray) -> np.ndarray:
     """``k_ij = h_ij / sqrt(h_ii h_jj)`` for ``i < j``, ``(k, n (n - 1) / 2)`` [-].
 
@@ -51,8 +46,3 @@ def coupling(H: np.ndarray) -> np.ndarray:
     rows, cols = coupling_pairs(H.shape[1])
     diagonal = np.sqrt(np.diagonal(H, axis1=1, axis2=2))  # (k, n)
     return H[:, rows, cols] / (diagonal[:, rows] * diagonal[:, cols])
-
-
-def effective_inertia(H_motor: np.ndarray) -> np.ndarray:
-    """The diagonal of the motor frame, ``J_m,i + H_rigid,ii / r_i^2``, ``(k, n)`` [kg m^2]."""
-    return np.diagonal(H_motor, axis1=1, axis2=2).copy()

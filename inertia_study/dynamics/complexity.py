@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from inertia_study.dynamics import opcount
-from inertia_study.dynamics.backends import BACKENDS, make_backend
+from inertia_study.dynamics.backends import make_backend
 from inertia_study.dynamics.backends.kernel import Operations
 from inertia_study.model.dh import dh_split
 from inertia_study.model.random_robot import random_dh_model, random_inertia
@@ -51,7 +51,6 @@ PUBLISHED = {
                     lambda N: 11.5 * N**2 + 19.5 * N - 49, lambda N: 8.5 * N**2 + 31.5 * N - 69),
 }
 VIBRAN_PUBLISHED = (144, 186)  # products, sums: the VIBRAN paper, section 4, for its Table 1 robot
-COUNTABLE = tuple(m for m in BACKENDS if m not in ("crba", "symbolic-numpy", "symbolic-c"))
 
 
 def count_batched_crba(backend, q: np.ndarray) -> Operations:

@@ -38,8 +38,6 @@ DRIVE_FIELDS = {
 def parse_drive(block: Mapping, joint: str) -> dict[str, float]:
     """Validate one drive block; returns SI values keyed like :class:`Drives` fields."""
     what = f"the drive of joint {joint!r}"
-    if not isinstance(block, Mapping):
-        raise TypeError  # caller reports with its own location
     block.check_keys(DRIVE_FIELDS, what)
     gear = block.number("gear_ratio", what=what)
     if gear == 0.0:
