@@ -26,7 +26,7 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def trajectory(robot, samples: int, rate: float) -> Trajectory:
+def sine_trajectory(robot, samples: int, rate: float) -> Trajectory:
     t = np.arange(samples) / rate
     w = 2 * np.pi * (0.05 + 0.03 * np.arange(robot.n))
     a = 0.8
@@ -50,12 +50,12 @@ def main() -> None:
     args = parser.parse_args()
     robot = load_robot("rl15")
     samples = int(args.hours * 3600 * args.rate)
-    motion = trajectory(robot, samples, args.rate)
-    print(f"RL15, {samples} samples ({args.hours} h at {args.rate:g} Hz); trajectory arrays {4 * motion.q.nbytes / 1e6:.0f} MB")
-    study_coupling(robot, trajectory(robot, 2000, args.rate))  # load the compiled kernel
+    trajectory = sine_trajectory(robot, samples, args.rate)
+    print(f"RL15, {samples} samples ({args.hours} h at {args.rate:g} Hz); trajectory arrays {4 * trajectory.q.nbytes / 1e6:.0f} MB")
+    study_coupling(robot, sine_trajectory(robot, 2000, args.rate))  # load the compiled kernel
     print(f"{'start':<40} {'':>22}  {'':>10}  peak RSS {peak_rss_mb():7.0f} MB")
-    timed("statistics study (study_inertia)", samples, lambda: study_inertia(robot, motion))
-    study = timed("coupling study (2 passes, 5 models)", samples, lambda: study_coupling(robot, motion))
+    timed("statistics study (study_inertia)", samples, lambda: study_inertia(robot, trajectory))
+    study = timed("coupling study (2 passes, 5 models)", samples, lambda: study_coupling(robot, trajectory))
     print(f"recommended: {study.model(study.recommended).label}")
 
 

@@ -27,7 +27,7 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def trajectory(n: int, samples: int, rate: float) -> Trajectory:
+def sine_trajectory(n: int, samples: int, rate: float) -> Trajectory:
     t = np.arange(samples) / rate
     freq = 0.05 + 0.03 * np.arange(n)
     q = np.sin(2 * np.pi * freq * t[:, None]) * 2.0
@@ -49,20 +49,20 @@ def main() -> None:
     args = parser.parse_args()
     robot = load_robot("ur5")
     samples = int(args.hours * 3600 * args.rate)
-    motion = trajectory(robot.n, samples, args.rate)
-    print(f"UR5, {samples} samples ({args.hours} h at {args.rate:g} Hz); trajectory arrays {3 * motion.q.nbytes / 1e6:.0f} MB")
-    list(iter_inertia(robot, motion.q[:1000]))  # load the compiled kernel (cached on disk)
+    trajectory = sine_trajectory(robot.n, samples, args.rate)
+    print(f"UR5, {samples} samples ({args.hours} h at {args.rate:g} Hz); trajectory arrays {3 * trajectory.q.nbytes / 1e6:.0f} MB")
+    list(iter_inertia(robot, trajectory.q[:1000]))  # load the compiled kernel (cached on disk)
     print(f"{'start':<44} {'':>21}  {'':>10}  peak RSS {peak_rss_mb():7.0f} MB")
 
     def h_alone():
-        for _ in iter_inertia(robot, motion.q):
+        for _ in iter_inertia(robot, trajectory.q):
             pass
 
     scales = {frame: frame_scale(robot.drives.gear_ratio, frame) for frame in ("paper", "motor")}
 
     def three_frames():
         buffers = None
-        for _, H in iter_inertia(robot, motion.q):
+        for _, H in iter_inertia(robot, trajectory.q):
             if buffers is None or len(buffers["paper"]) != len(H):
                 buffers = {frame: np.empty_like(H) for frame in scales}
             for frame, scale in scales.items():
@@ -70,11 +70,11 @@ def main() -> None:
 
     timed("H alone (crba-batched)", samples, h_alone)
     timed("H in link, paper and motor frames", samples, three_frames)
-    timed("whole study (statistics of every element)", samples, lambda: study_inertia(robot, motion))
+    timed("whole study (statistics of every element)", samples, lambda: study_inertia(robot, trajectory))
     subset = min(samples, 200_000)
     model = robot.model
     data = model.createData()
-    Q = pinocchio_configuration(model, motion.q[:subset])
+    Q = pinocchio_configuration(model, trajectory.q[:subset])
     out = np.empty((subset, robot.n, robot.n))
 
     def pin_loop():

@@ -60,22 +60,22 @@ def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
     from inertia_study.trajectory.trajectory import Trajectory
 
     samples = int(hours * 3600 * rate)
-    robot, motion = ur5_trajectory(samples, rate)
+    robot, trajectory = ur5_trajectory(samples, rate)
     mcap = out / "bench.mcap" if variant in ("mcap", "both") else None
     rrd = out / "bench.rrd" if variant in ("rrd", "both") else None
     warm = slice(0, 2000)
-    study_inertia(robot, Trajectory(t=motion.t[warm], q=motion.q[warm], qd=motion.qd[warm], qdd=motion.qdd[warm],
+    study_inertia(robot, Trajectory(t=trajectory.t[warm], q=trajectory.q[warm], qd=trajectory.qd[warm], qdd=trajectory.qdd[warm],
                                     joint_names=robot.joint_names))  # loads the compiled kernel
     start = time.perf_counter()
     if variant == "study":
-        stats = study_inertia(robot, motion)
+        stats = study_inertia(robot, trajectory)
     else:
         check_recordings(mcap=mcap, rrd=rrd, inputs=[robot.source], force=True)
-        metadata = run_metadata(robot, motion, trajectory_path=None, frame="paper", method="crba-batched",
+        metadata = run_metadata(robot, trajectory, trajectory_path=None, frame="paper", method="crba-batched",
                                 frame_meanings=FRAME_MEANING, command_line="benchmarks/bench_recordings.py")
-        with open_recordings(robot, motion, mcap=mcap, rrd=rrd, frame="paper", metadata=metadata,
+        with open_recordings(robot, trajectory, mcap=mcap, rrd=rrd, frame="paper", metadata=metadata,
                              attachments=recording_attachments(robot, None)) as sinks:
-            stats = study_inertia(robot, motion, sinks=sinks)
+            stats = study_inertia(robot, trajectory, sinks=sinks)
     stats.referred(robot.drives.gear_ratio, "paper")
     wall = time.perf_counter() - start
     sizes = {p.name: p.stat().st_size for p in (mcap, rrd) if p is not None}

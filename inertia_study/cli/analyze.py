@@ -46,9 +46,10 @@ def check_choice(value: str, choices: tuple[str, ...] | list[str], option: str) 
 @user_errors
 def analyze(
     ctx: typer.Context,
-    robot: Annotated[str | None, typer.Option(
+    robot_spec: Annotated[str | None, typer.Option("--robot",
         help="Name in robots/, example-robot-data name, or .yaml/.urdf/.xml path (default: the program's robot, else rl15).")] = None,
-    trajectory: Annotated[Path, typer.Option(help="Trajectory: .csv, motion program .yaml, or rosbag2 .mcap.")] = DEFAULT_TRAJECTORY,
+    trajectory_file: Annotated[Path, typer.Option("--trajectory",
+        help="Trajectory: .csv, motion program .yaml, or rosbag2 .mcap.")] = DEFAULT_TRAJECTORY,
     drives: Annotated[Path | None, typer.Option(help="Drive-train overlay (YAML keyed by joint name).")] = None,
     frame: Annotated[str, typer.Option(help="link | paper | motor.")] = "paper",
     method: Annotated[str, typer.Option(help=f"Inertia backend: {', '.join(BACKENDS)}.")] = DEFAULT_METHOD,
@@ -75,23 +76,22 @@ def analyze(
     if output is not None:
         check_writable(output)
     options = trajectory_options(topic, fix, time, resample, start, end)
-    model, motion = load_inputs(robot, trajectory, drives, options, strict_limits=strict_limits)
-    path = trajectory
+    robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits)
     if mcap is None and rrd is None:
         if spawn:
             raise typer.BadParameter("needs --rrd or --mcap", param_hint="--spawn")
-        link_stats = study_inertia(model, motion, method=method)
+        link_stats = study_inertia(robot, trajectory, method=method)
     else:
-        link_stats = record_study(model, motion, path, drives, frame=frame, method=method, mcap=mcap, rrd=rrd,
-                                  force=force, command=command_line(ctx))
+        link_stats = record_study(robot, trajectory, trajectory_file, drives, frame=frame, method=method, mcap=mcap,
+                                  rrd=rrd, force=force, command=command_line(ctx))
         if spawn:
             from inertia_study.io.viewer import open_viewer
 
             open_viewer(rrd or mcap)
-    stats = link_stats.referred(model.drives.gear_ratio, frame)
-    for note in model.notes:
+    stats = link_stats.referred(robot.drives.gear_ratio, frame)
+    for note in robot.notes:
         warn(note)
-    text = json.dumps(summary(model, motion, stats, method), indent=1) if json_out else report(model, motion, stats)
+    text = json.dumps(summary(robot, trajectory, stats, method), indent=1) if json_out else report(robot, trajectory, stats)
     if output is None:
         print(text)
     else:
@@ -112,7 +112,7 @@ def command_line(ctx: typer.Context) -> str:
     return shlex.join(words)
 
 
-def record_study(model, motion, path: Path, drives: Path | None, *, frame: str, method: str,
+def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: str, method: str,
                  mcap: Path | None, rrd: Path | None, force: bool, command: str) -> ElementStats:
     """The study with its recordings written by the study's sinks."""
     from inertia_study.io.writers.recordings import (
@@ -122,12 +122,12 @@ def record_study(model, motion, path: Path, drives: Path | None, *, frame: str, 
         run_metadata,
     )
 
-    check_recordings(mcap=mcap, rrd=rrd, inputs=[path, drives, model.source], force=force)
-    metadata = run_metadata(model, motion, trajectory_path=path, frame=frame, method=method,
+    check_recordings(mcap=mcap, rrd=rrd, inputs=[path, drives, robot.source], force=force)
+    metadata = run_metadata(robot, trajectory, trajectory_path=path, frame=frame, method=method,
                             frame_meanings=FRAME_MEANING, command_line=command)
-    with open_recordings(model, motion, mcap=mcap, rrd=rrd, frame=frame, metadata=metadata,
-                         attachments=recording_attachments(model, path)) as sinks:
-        return study_inertia(model, motion, method=method, sinks=sinks)
+    with open_recordings(robot, trajectory, mcap=mcap, rrd=rrd, frame=frame, metadata=metadata,
+                         attachments=recording_attachments(robot, path)) as sinks:
+        return study_inertia(robot, trajectory, method=method, sinks=sinks)
 
 
 def matrix_list(values: np.ndarray) -> list[list[float]]:
@@ -135,7 +135,7 @@ def matrix_list(values: np.ndarray) -> list[list[float]]:
     return [[float(x) for x in row] for row in values]
 
 
-def summary(robot, motion, stats: ElementStats, method: str) -> dict:
+def summary(robot, trajectory, stats: ElementStats, method: str) -> dict:
     """The JSON object of ``analyze --json``."""
     diagonal = stats.diagonal()
     out = {
@@ -148,11 +148,11 @@ def summary(robot, motion, stats: ElementStats, method: str) -> dict:
         "drives_known": [bool(k) for k in robot.drives.known],
         "drives_source": robot.drives.source,
         "method": method,
-        "trajectory": motion.source,
-        "derivatives": motion.derivatives,
-        "trajectory_notes": list(motion.notes),
-        "samples": motion.samples,
-        "duration_s": motion.duration,
+        "trajectory": trajectory.source,
+        "derivatives": trajectory.derivatives,
+        "trajectory_notes": list(trajectory.notes),
+        "samples": trajectory.samples,
+        "duration_s": trajectory.duration,
         "max_abs": matrix_list(stats.max_abs),
         "min": matrix_list(stats.min),
         "max": matrix_list(stats.max),
@@ -168,16 +168,16 @@ def summary(robot, motion, stats: ElementStats, method: str) -> dict:
     return out
 
 
-def report(robot, motion, stats: ElementStats) -> str:
+def report(robot, trajectory, stats: ElementStats) -> str:
     """The tables of ``analyze``."""
     labels = [str(k + 1) for k in range(robot.n)]
     units = element_units(robot, stats.frame)
     unit_set = sorted({u for row in units for u in row})
     lines = [
         f"robot       {robot.name} ({robot.n} axes: {', '.join(robot.joint_names)})",
-        f"trajectory  {motion.source}: {motion.samples} samples, {motion.duration:.6g} s, "
-        f"period {motion.period * 1e3:.4g} ms",
-        f"velocities  {motion.derivatives}",
+        f"trajectory  {trajectory.source}: {trajectory.samples} samples, {trajectory.duration:.6g} s, "
+        f"period {trajectory.period * 1e3:.4g} ms",
+        f"velocities  {trajectory.derivatives}",
         f"frame       {stats.frame}: {FRAME_MEANING[stats.frame]}",
     ]
     if not robot.drives.any_known:

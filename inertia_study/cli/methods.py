@@ -22,7 +22,8 @@ def check_methods(methods: list[str] | None) -> list[str] | None:
 @app.command("methods")
 @user_errors
 def methods(
-    robot: Annotated[str, typer.Option(help="Name in robots/, example-robot-data name, or .yaml/.urdf/.xml path.")] = "rl15",
+    robot_spec: Annotated[str, typer.Option(
+        "--robot", help="Name in robots/, example-robot-data name, or .yaml/.urdf/.xml path.")] = "rl15",
     samples: Annotated[int, typer.Option(min=1, help="Samples of the timed trajectory (random configurations).")] = 100_000,
     method: Annotated[list[str] | None, typer.Option(help="Only these backends (repeat the option).")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a table.")] = False,
@@ -32,10 +33,10 @@ def methods(
     from inertia_study.io.readers.robots import load_robot
     from inertia_study.io.tables import table
 
-    model = load_robot(robot)
-    reports = compare_methods(model, samples=samples, methods=check_methods(method))
+    robot = load_robot(robot_spec)
+    reports = compare_methods(robot, samples=samples, methods=check_methods(method))
     if json_out:
-        print(json.dumps({"robot": model.name, "joints": model.n, "samples": samples,
+        print(json.dumps({"robot": robot.name, "joints": robot.n, "samples": samples,
                           "methods": [report_dict(r) for r in reports]}, indent=1))
         return
     rows = [[r.method,
@@ -45,7 +46,7 @@ def methods(
              str(r.trig) if r.trig is not None else "-",
              f"{r.seconds_per_sample * 1e9:.0f}" if r.supported else "-",
              f"{r.setup_seconds:.2f}" if r.supported else "-"] for r in reports]
-    print(f"robot {model.name}: {model.n} axes; time per sample over {samples} random configurations (best of 3)")
+    print(f"robot {robot.name}: {robot.n} axes; time per sample over {samples} random configurations (best of 3)")
     print(table(["method", "max |H - H_crba| / max |H|", "products", "additions", "sin+cos", "ns/sample", "setup [s]"], rows))
     for r in reports:
         if r.note:

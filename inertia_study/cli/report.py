@@ -32,10 +32,10 @@ from inertia_study.dynamics.inertia import FRAMES
 from inertia_study.io.readers.trajectories import TrajectoryOptions
 from inertia_study.io.resources import DEFAULT_TRAJECTORY
 
-Robot = Annotated[str | None, typer.Option(
+RobotOption = Annotated[str | None, typer.Option("--robot",
     help="Name in robots/, example-robot-data name, or .yaml/.urdf/.xml path (default: the program's or recording's robot, else rl15).")]
-TrajectoryFile = Annotated[Path, typer.Option(help="Trajectory: .csv, motion program .yaml, or rosbag2 .mcap.")]
-Drives = Annotated[Path | None, typer.Option(help="Drive-train overlay (YAML keyed by joint name).")]
+TrajectoryOption = Annotated[Path, typer.Option("--trajectory", help="Trajectory: .csv, motion program .yaml, or rosbag2 .mcap.")]
+DrivesOption = Annotated[Path | None, typer.Option(help="Drive-train overlay (YAML keyed by joint name).")]
 Method = Annotated[str, typer.Option(help=f"Inertia backend: {', '.join(BACKENDS)}.")]
 TorqueShare = Annotated[float, typer.Option(help="Pair droppable when its coupling torque stays <= this fraction of the rated torque, (0, 1].")]
 Coupling = Annotated[float, typer.Option(help="... and its normalised coupling max |k_ij| <= this, (0, 1].")]
@@ -50,7 +50,7 @@ Controller = Annotated[str, typer.Option(help="pd or pid.")]
 StrictLimits = Annotated[bool, typer.Option(help="Positions outside joint limits are an error, not a warning.")]
 
 
-def run_study(robot: str | None, trajectory: Path, drives: Path | None, method: str, strict_limits: bool,
+def run_study(robot_spec: str | None, trajectory_file: Path, drives: Path | None, method: str, strict_limits: bool,
               reading: TrajectoryOptions, *, needs_drives: bool = False, **choices):
     """Load the inputs, check the options and run the coupling study."""
     from inertia_study.analysis.coupling.metrics import CouplingThresholds
@@ -62,15 +62,15 @@ def run_study(robot: str | None, trajectory: Path, drives: Path | None, method: 
     thresholds = CouplingThresholds(torque_share=choices.pop("torque_share"), coupling=choices.pop("coupling"))
     blocks = choices.pop("blocks")
     options = CouplingOptions(thresholds=thresholds, **choices)  # checks budget, nominal, metric, reference
-    model, motion = load_inputs(robot, trajectory, drives, reading, strict_limits=strict_limits)
+    robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, reading, strict_limits=strict_limits)
     if needs_drives:
-        require_drives(model)
+        require_drives(robot)
     if blocks != "auto":
-        options = replace(options, blocks=parse_partition(blocks, model.n))
-    if not model.drives.any_known:
-        warn(f"robot {model.name!r} has no drive data: r = 1, J_m = 0")
-    study = study_coupling(model, motion, options=options, method=method)
-    fallback = [name for name, basis in zip(model.joint_names, study.reference.basis, strict=True) if basis == "inertial"]
+        options = replace(options, blocks=parse_partition(blocks, robot.n))
+    if not robot.drives.any_known:
+        warn(f"robot {robot.name!r} has no drive data: r = 1, J_m = 0")
+    study = study_coupling(robot, trajectory, options=options, method=method)
+    fallback = [name for name, basis in zip(robot.joint_names, study.reference.basis, strict=True) if basis == "inertial"]
     if fallback:
         warn(f"no {options.reference} motor torque for {', '.join(fallback)}: their torque shares and errors are "
              "relative to the full model's peak inertial torque along the trajectory")
@@ -81,9 +81,9 @@ def run_study(robot: str | None, trajectory: Path, drives: Path | None, method: 
 @user_errors
 def export(
     output: Annotated[Path, typer.Option("-o", "--output", help="MODEL.json to write.")],
-    robot: Robot = None,
-    trajectory: TrajectoryFile = DEFAULT_TRAJECTORY,
-    drives: Drives = None,
+    robot_spec: RobotOption = None,
+    trajectory_file: TrajectoryOption = DEFAULT_TRAJECTORY,
+    drives: DrivesOption = None,
     frame: Annotated[str, typer.Option(help="motor (torque/angle of each motor; needs drive data) or link.")] = "motor",
     mask: Annotated[str, typer.Option(
         "--model", help="Mask to export: recommended, full, masked, block, diagonal, constant.")] = "recommended",
@@ -118,7 +118,7 @@ def export(
     check_writable(output)
     check_request(2 * np.pi * bandwidth_hz, damping, controller)
     reading = trajectory_options(topic, fix, time, resample, start, end)
-    study = run_study(robot, trajectory, drives, method, strict_limits, reading, needs_drives=frame == "motor",
+    study = run_study(robot_spec, trajectory_file, drives, method, strict_limits, reading, needs_drives=frame == "motor",
                       torque_share=torque_share, coupling=coupling, budget=budget, budget_metric=budget_on,
                       nominal=nominal, blocks=blocks, reference=reference)
     export = build_export(study, frame=frame, at=at, dt=dt, bandwidth=2 * np.pi * bandwidth_hz, damping=damping,
@@ -133,9 +133,9 @@ def export(
 @user_errors
 def report(
     output: Annotated[Path, typer.Option("-o", "--output", help="Report folder to write (replaced if it holds a report).")],
-    robot: Robot = None,
-    trajectory: TrajectoryFile = DEFAULT_TRAJECTORY,
-    drives: Drives = None,
+    robot_spec: RobotOption = None,
+    trajectory_file: TrajectoryOption = DEFAULT_TRAJECTORY,
+    drives: DrivesOption = None,
     frame: Annotated[str, typer.Option(help="Frame of Table 1 and the time plots: link, paper or motor.")] = "paper",
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as one JSON object.")] = False,
     bandwidth_hz: BandwidthHz = 10.0,
@@ -165,15 +165,15 @@ def report(
     check_report_target(output)
     check_request(2 * np.pi * bandwidth_hz, damping, controller)
     reading = trajectory_options(topic, fix, time, resample, start, end)
-    study = run_study(robot, trajectory, drives, method, strict_limits, reading, torque_share=torque_share, coupling=coupling,
+    study = run_study(robot_spec, trajectory_file, drives, method, strict_limits, reading, torque_share=torque_share, coupling=coupling,
                       budget=budget, budget_metric=budget_on, nominal=nominal, blocks=blocks, reference=reference)
     result = build_report(study, frame=frame, bandwidth=2 * np.pi * bandwidth_hz, damping=damping, controller=controller)
     write_report(output, result)
     if json_out:
         print(json.dumps(result.summary, indent=1, allow_nan=False))
     else:
-        model = next(m for m in result.summary["models"] if m["name"] == result.summary["recommended"])
-        print(f"wrote {output}/report.md, report.html, summary.json, figures/; recommended: {model['label']}")
+        recommended = next(m for m in result.summary["models"] if m["name"] == result.summary["recommended"])
+        print(f"wrote {output}/report.md, report.html, summary.json, figures/; recommended: {recommended['label']}")
 
 
 @app.command("model")

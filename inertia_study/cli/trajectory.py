@@ -30,7 +30,7 @@ trajectory_app = typer.Typer(
 )
 app.add_typer(trajectory_app, name="trajectory")
 
-RobotOption = Annotated[str | None, typer.Option(help="Robot (default: the program's 'robot:', else rl15).")]
+RobotOption = Annotated[str | None, typer.Option("--robot", help="Robot (default: the program's 'robot:', else rl15).")]
 DrivesOption = Annotated[Path | None, typer.Option(help="Drive-train overlay (YAML keyed by joint name).")]
 OUTPUT_SUFFIXES = (".csv", ".mcap")
 
@@ -40,7 +40,7 @@ OUTPUT_SUFFIXES = (".csv", ".mcap")
 def generate(
     program: Annotated[Path, typer.Argument(help="Motion program (.yaml).")],
     output: Annotated[Path, typer.Option("-o", "--output", help="Output file: .csv or .mcap (rosbag2 JointState).")],
-    robot: RobotOption = None,
+    robot_spec: RobotOption = None,
     drives: DrivesOption = None,
     topic: Annotated[str, typer.Option(help="MCAP topic to write.")] = "/joint_states",
 ) -> None:
@@ -53,16 +53,16 @@ def generate(
         raise OutputError(f"{output}: unsupported output format {output.suffix!r} (use .csv or .mcap)")
     if not program.is_file():
         raise ProgramError(f"{program}: no such program file")
-    spec = robot_for(program, robot, DEFAULT_ROBOT)
-    model = load_robot(spec, drives=drives)
-    result = generate_program(read_program(program, model), model)
+    spec = robot_for(program, robot_spec, DEFAULT_ROBOT)
+    robot = load_robot(spec, drives=drives)
+    result = generate_program(read_program(program, robot), robot)
     # a path is stored absolute so that the recording finds its robot from anywhere
     write_trajectory(output, result.trajectory, topic=topic, robot=str(Path(spec).resolve()) if Path(spec).suffix else spec)
-    motion = result.trajectory
+    trajectory = result.trajectory
     rows = [[str(m.index), m.kind, f"{m.start:.4f}", f"{m.duration:.4f}", m.detail] for m in result.moves]
     print(table(["move", "type", "start [s]", "duration [s]", "speed set by"], rows))
-    print(f"\nwrote {output}: {motion.samples} samples, {motion.duration:.6g} s, period {motion.period * 1e3:.4g} ms, "
-          f"robot {model.name}")
+    print(f"\nwrote {output}: {trajectory.samples} samples, {trajectory.duration:.6g} s, "
+          f"period {trajectory.period * 1e3:.4g} ms, robot {robot.name}")
 
 
 def write_trajectory(path: Path, trajectory, *, topic: str, robot: str) -> None:
@@ -92,7 +92,7 @@ def write_trajectory(path: Path, trajectory, *, topic: str, robot: str) -> None:
 @user_errors
 def show(
     file: Annotated[Path, typer.Argument(help="Trajectory: .csv, .yaml program or .mcap recording.")],
-    robot: RobotOption = None,
+    robot_spec: RobotOption = None,
     drives: DrivesOption = None,
     topic: Topic = None,
     fix: Fix = None,
@@ -103,9 +103,9 @@ def show(
 ) -> None:
     """Duration, samples, period, and per-axis ranges of q, qd and qdd against the limits."""
     options = trajectory_options(topic, fix, time, resample, start, end)
-    model, motion = load_inputs(robot, file, drives, options, check_limits=False)  # the table shows them
-    velocity, acceleration = axis_limits_for(file, model)
-    print(describe(model, motion, velocity, acceleration))
+    robot, trajectory = load_inputs(robot_spec, file, drives, options, check_limits=False)  # the table shows them
+    velocity, acceleration = axis_limits_for(file, robot)
+    print(describe(robot, trajectory, velocity, acceleration))
 
 
 def axis_limits_for(path: Path, robot) -> tuple[np.ndarray, np.ndarray]:
@@ -128,23 +128,23 @@ def _percent(value: float, limit: float) -> str:
     return f"{100.0 * value / limit:.0f}%" if np.isfinite(limit) and limit > 0 else "-"
 
 
-def describe(robot, motion, velocity: np.ndarray, acceleration: np.ndarray) -> str:
+def describe(robot, trajectory, velocity: np.ndarray, acceleration: np.ndarray) -> str:
     """The report of ``trajectory show``."""
-    steps = np.diff(motion.t)
+    steps = np.diff(trajectory.t)
     lines = [
-        f"trajectory  {motion.source}",
+        f"trajectory  {trajectory.source}",
         f"robot       {robot.name} ({robot.n} axes)",
-        f"samples     {motion.samples}, duration {motion.duration:.6g} s (t = {motion.t[0]:.6g} .. {motion.t[-1]:.6g} s)",
+        f"samples     {trajectory.samples}, duration {trajectory.duration:.6g} s (t = {trajectory.t[0]:.6g} .. {trajectory.t[-1]:.6g} s)",
         f"period      median {np.median(steps) * 1e3:.4g} ms (min {steps.min() * 1e3:.4g}, max {steps.max() * 1e3:.4g})",
-        f"velocities  {motion.derivatives}",
+        f"velocities  {trajectory.derivatives}",
     ]
-    lines += [f"note        {note}" for note in motion.notes]
+    lines += [f"note        {note}" for note in trajectory.notes]
     rows = []
     for i, name in enumerate(robot.joint_names):
         angular = robot.joint_types[i] == "revolute"
         scale, unit = (180.0 / np.pi, "deg") if angular else (1.0, "m")
-        q = motion.q[:, i] * scale
-        vmax, amax = np.abs(motion.qd[:, i]).max(), np.abs(motion.qdd[:, i]).max()
+        q = trajectory.q[:, i] * scale
+        vmax, amax = np.abs(trajectory.qd[:, i]).max(), np.abs(trajectory.qdd[:, i]).max()
         rows.append([
             f"{i + 1} {name}",
             f"{q.min():.4g} .. {q.max():.4g} {unit}",

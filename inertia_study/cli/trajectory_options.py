@@ -52,23 +52,23 @@ def trajectory_options(topic: str | None, fix: list[str] | None, time: str, resa
     return TrajectoryOptions(topic=topic, fix=parse_fix(fix), time=time, resample=resample, start=start, end=end)
 
 
-def robot_for(trajectory: Path, robot: str | None, default: str) -> str:
+def robot_for(trajectory_file: Path, robot_spec: str | None, default: str) -> str:
     """The robot to load: ``--robot``, else the one a program or a recording names, else ``default``."""
-    if robot is not None:
-        return robot
+    if robot_spec is not None:
+        return robot_spec
     from inertia_study.io.readers.program_yaml import is_program, program_robot
 
-    if is_program(trajectory) and trajectory.is_file():
-        return program_robot(trajectory) or default
-    if trajectory.suffix.lower() == ".mcap" and trajectory.is_file():
+    if is_program(trajectory_file) and trajectory_file.is_file():
+        return program_robot(trajectory_file) or default
+    if trajectory_file.suffix.lower() == ".mcap" and trajectory_file.is_file():
         from inertia_study.io.readers.jointstate_mcap import recorded_robot
 
-        return recorded_robot(trajectory) or default
+        return recorded_robot(trajectory_file) or default
     return default
 
 
-def load_inputs(robot: str | None, trajectory: Path, drives: Path | None, options: TrajectoryOptions | None = None,
-                *, strict_limits: bool = False, check_limits: bool = True):
+def load_inputs(robot_spec: str | None, trajectory_file: Path, drives: Path | None,
+                options: TrajectoryOptions | None = None, *, strict_limits: bool = False, check_limits: bool = True):
     """The robot and the trajectory of a command; reading notes and limit violations go to stderr.
 
     Returns ``(Robot, Trajectory)``. A position outside the joint limits is a warning, or a
@@ -81,18 +81,18 @@ def load_inputs(robot: str | None, trajectory: Path, drives: Path | None, option
     from inertia_study.io.resources import DEFAULT_ROBOT
     from inertia_study.trajectory.trajectory import limit_violations
 
-    model = load_robot(robot_for(trajectory, robot, DEFAULT_ROBOT), drives=drives)
-    motion = load_trajectory(trajectory, model, options)
-    for note in motion.notes:
+    robot = load_robot(robot_for(trajectory_file, robot_spec, DEFAULT_ROBOT), drives=drives)
+    trajectory = load_trajectory(trajectory_file, robot, options)
+    for note in trajectory.notes:
         warn(note)
     if not check_limits:
-        return model, motion
-    for axis, k, value, bound in limit_violations(motion.q, model.lower, model.upper):
+        return robot, trajectory
+    for axis, k, value, bound in limit_violations(trajectory.q, robot.lower, robot.upper):
         message = (
-            f"{trajectory}: joint {model.joint_names[axis]!r} leaves its limits at sample {k} "
-            f"(t = {motion.t[k]:.6g} s): {value:.6g} beyond {bound:.6g}"
+            f"{trajectory_file}: joint {robot.joint_names[axis]!r} leaves its limits at sample {k} "
+            f"(t = {trajectory.t[k]:.6g} s): {value:.6g} beyond {bound:.6g}"
         )
         if strict_limits:
             raise TrajectoryError(message)
         warn(message)
-    return model, motion
+    return robot, trajectory

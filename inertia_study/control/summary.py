@@ -90,15 +90,15 @@ def _models(study) -> list[dict]:
     ref, options = study.reference.values, study.options
     share = study.coupling.share(ref)[options.budget_metric]
     rows = []
-    for model in study.models:
-        e = study.errors[model.name]
+    for simplified in study.models:
+        e = study.errors[simplified.name]
         rows.append({
-            "name": model.name, "label": model.label, "kept_pairs": model.kept_pairs,
-            "configuration_dependent": model.configuration_dependent,
-            "blocks": [[i + 1 for i in b] for b in model.blocks] if model.blocks else None,
+            "name": simplified.name, "label": simplified.label, "kept_pairs": simplified.kept_pairs,
+            "configuration_dependent": simplified.configuration_dependent,
+            "blocks": [[i + 1 for i in b] for b in simplified.blocks] if simplified.blocks else None,
             "rms": _list(e.rms), "max": _list(e.max), "argmax": [int(x) for x in e.argmax],
             "rms_percent": _list(100 * e.rms / ref), "max_percent": _list(100 * e.max / ref),
-            "bound_percent": None if model.constant is not None else _list(100 * dropped_bound(model.mask, share)),
+            "bound_percent": None if simplified.constant is not None else _list(100 * dropped_bound(simplified.mask, share)),
             "pd_failures": e.pd_failures, "first_failure": e.first_failure,
             "meets_budget": meets_budget(e, ref, options.budget, metric=options.budget_metric),
         })

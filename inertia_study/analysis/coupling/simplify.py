@@ -264,11 +264,11 @@ class ModelErrorAccumulator:
         """Accumulate one chunk ``H`` ``(k, n, n)`` (link side) for ``samples``."""
         a = self.qdd[samples]
         tau = np.einsum("kij,kj->ki", H, a)
-        for m, model in enumerate(self.models):
-            Hs = model.apply(H)
+        for m, simplified in enumerate(self.models):
+            Hs = simplified.apply(H)
             e = np.einsum("kij,kj->ki", Hs, a) - tau
             self._add_error(m, samples.start, e)
-            bad = np.flatnonzero(~positive_definite(Hs, diagonal=model.diagonal))
+            bad = np.flatnonzero(~positive_definite(Hs, diagonal=simplified.diagonal))
             self.failures[m] += bad.size
             if bad.size and self.first[m] is None:
                 self.first[m] = int(bad[0]) + samples.start
@@ -286,14 +286,14 @@ class ModelErrorAccumulator:
     def result(self) -> dict[str, ModelErrors]:
         """Errors by model name."""
         return {
-            model.name: ModelErrors(
+            simplified.name: ModelErrors(
                 rms=np.sqrt(self.sumsq[m] / self.count),
                 max=self.max[m].copy(),
                 argmax=self.argmax[m].copy(),
                 pd_failures=int(self.failures[m]),
                 first_failure=self.first[m],
             )
-            for m, model in enumerate(self.models)
+            for m, simplified in enumerate(self.models)
         }
 
 

@@ -12,7 +12,7 @@ from inertia_study.model.pinocchio_model import robot_from_model
 from inertia_study.model.robot import Robot
 
 
-def load_model_file(path: Path) -> Robot:
+def load_robot_file(path: Path) -> Robot:
     """Read a URDF (``.urdf``) or MJCF (``.xml``/``.mjcf``) file."""
     if not path.is_file():
         raise DescriptionError(f"{path}: no such file")

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from inertia_study.errors import RobotNotFound
 from inertia_study.io.readers.drives_yaml import load_drives
-from inertia_study.io.readers.robot_files import example_robot_names, load_example_robot, load_model_file
+from inertia_study.io.readers.robot_files import example_robot_names, load_example_robot, load_robot_file
 from inertia_study.io.readers.robot_yaml import load_robot_yaml
 from inertia_study.io.resources import ROBOTS
 from inertia_study.model.robot import Robot
@@ -56,7 +56,7 @@ def load_robot(spec: str, *, drives: Path | None = None) -> Robot:
     if path.suffix.lower() in (".yaml", ".yml"):
         robot = load_robot_yaml(path)
     elif path.suffix.lower() in MODEL_SUFFIXES:
-        robot = load_model_file(path)
+        robot = load_robot_file(path)
     elif spec in shipped:
         robot = load_robot_yaml(shipped[spec])
     elif spec in example_robot_names():
