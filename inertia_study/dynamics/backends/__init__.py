@@ -27,7 +27,7 @@ DEFAULT_METHOD = "crba-batched"
 
 
 class UnknownMethod(InertiaStudyError, ValueError):
-    """A ``--method`` that no backend answers to."""
+    """A ``method`` that no backend answers to."""
 
     def __init__(self, method: str) -> None:
         super().__init__(f"unknown method {method!r} (choose from {', '.join(BACKENDS)})")
