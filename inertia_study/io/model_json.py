@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -91,9 +92,7 @@ def _models(models: ModelSelection) -> dict[str, Any]:
 
 
 def _source(source: RunSource) -> dict[str, Any]:
-    keys = ("robot", "robot_source", "drives_source", "trajectory", "derivatives", "samples", "duration_s",
-            "period_s", "method", "tool")
-    return {key: getattr(source, key) for key in keys}
+    return asdict(source)  # plain fields, in the file's key order
 
 
 def model_to_dict(export: ModelExport) -> dict[str, Any]:
