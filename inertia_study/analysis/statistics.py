@@ -63,8 +63,13 @@ class ElementStats:
         )
 
 
-class _Accumulator:
-    """Running min, max, max |h| (with its sample) and shifted sums for mean and std."""
+class ElementAccumulator:
+    """Running statistics of every element of a matrix series, fed chunk by chunk.
+
+    Keeps min, max, max |h| (with its sample) and shifted sums for mean and std of each
+    element, so memory is ``(n, n)`` whatever the series length; any ``(k, n, n)`` series
+    streams in (H, couplings, torque contributions).
+    """
 
     def __init__(self, n: int) -> None:
         self.count = 0
@@ -77,6 +82,7 @@ class _Accumulator:
         self.sumsq = np.zeros((n, n))
 
     def add(self, samples: slice, H: np.ndarray) -> None:
+        """Accumulate one chunk ``H`` ``(k, n, n)``, the samples ``samples`` of the series."""
         if self.shift is None:
             self.shift = H[0].copy()  # shifting by a typical value keeps sumsq accurate
         np.minimum(self.min, H.min(axis=0), out=self.min)
@@ -93,6 +99,7 @@ class _Accumulator:
         self.count += len(H)
 
     def result(self) -> ElementStats:
+        """The statistics of every sample added so far (labelled frame ``link``)."""
         mean_d = self.sum / self.count
         var = np.maximum(self.sumsq / self.count - mean_d**2, 0.0)
         return ElementStats(
@@ -120,7 +127,7 @@ def study_inertia(
     Each sink is called with ``(samples, H)`` for every chunk, in order, so writers can
     stream the matrices to files while memory stays at one chunk.
     """
-    accumulator = _Accumulator(robot.n)
+    accumulator = ElementAccumulator(robot.n)
     for samples, H in iter_inertia(robot, trajectory.q, method=method, chunk_size=chunk_size):
         accumulator.add(samples, H)
         for sink in sinks:

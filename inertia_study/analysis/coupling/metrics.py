@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from inertia_study.analysis.statistics import ElementStats, _Accumulator
+from inertia_study.analysis.statistics import ElementAccumulator, ElementStats
 from inertia_study.dynamics.inertia import frame_scale
 from inertia_study.errors import InertiaStudyError
 from inertia_study.model.drives import Drives
@@ -168,8 +168,8 @@ class CouplingAccumulator:
     def __init__(self, qdd: np.ndarray) -> None:
         n = qdd.shape[1]
         self.qdd = qdd
-        self.k = _Accumulator(n)
-        self.torque = _Accumulator(n)
+        self.k = ElementAccumulator(n)
+        self.torque = ElementAccumulator(n)
         self.inertial_max = np.zeros(n)
         self.inertial_sumsq = np.zeros(n)
         self.diagonal_min = np.full(n, np.inf)
