@@ -22,9 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from inertia_study.dynamics import opcount
-from inertia_study.dynamics.backends import BACKENDS, make_backend
-from inertia_study.dynamics.backends.kernel import Operations
+from inertia_study.dynamics.backends import BACKENDS, CountingBackend, make_backend
+from inertia_study.dynamics.opcount import Operations
 from inertia_study.model.dh import dh_split
 from inertia_study.model.random_robot import random_dh_model, random_inertia
 
@@ -54,35 +53,11 @@ VIBRAN_PUBLISHED = (144, 186)  # products, sums: the VIBRAN paper, section 4, fo
 COUNTABLE = tuple(m for m in BACKENDS if m not in ("crba", "symbolic-numpy", "symbolic-c"))
 
 
-def count_batched_crba(backend, q: np.ndarray) -> Operations:
-    """Count the core's ``crba-batched`` kernel.
-
-    It allocates its own scratch, so numpy's ``empty``/``zeros`` make object arrays while it runs.
-    """
-    from inertia_study.dynamics.backends import batched
-
-    c = backend.chain
-    floating = c.base is not None
-    size = c.n + (6 if floating else 0)
-    mass, lever, inertia = c.base if floating else (0.0, np.zeros(3), np.zeros((3, 3)))
-    joints = np.asarray(q, dtype=float)[6:] if floating else np.asarray(q, dtype=float)
-    out = opcount.scratch((1, size, size))
-    with opcount.python_mode(batched, object_numpy=True), opcount.counting() as tally:
-        batched._crba_batch(c.parent, c.prismatic, opcount.counted(c.axis), opcount.counted(c.placement_rotation),
-                            opcount.counted(c.placement_translation), opcount.counted(c.mass),
-                            opcount.counted(c.lever), opcount.counted(c.inertia), backend.unrelated,
-                            opcount.counted(joints[None]), out, opcount.Counted(mass), opcount.counted(lever),
-                            opcount.counted(inertia), floating)
-    return Operations({"all": tally}, opcount.values(out[0]))
-
-
 def count_backend(method: str, model, q: np.ndarray) -> Operations | None:
     """The operations of backend ``method`` for one sample at ``q`` ``(n,)`` (None: not countable)."""
     backend = make_backend(model, method)
-    if hasattr(backend, "count_operations"):
+    if isinstance(backend, CountingBackend):
         return backend.count_operations(q)
-    if method == "crba-batched":
-        return count_batched_crba(backend, q)
     return None
 
 

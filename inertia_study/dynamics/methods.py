@@ -109,7 +109,7 @@ def compare_methods(robot: Robot, *, samples: int = 100_000, check_samples: int 
     q = random_configurations(robot, samples, seed=seed)
     check = random_configurations(robot, check_samples, seed=seed + 1)
     crba = make_backend(robot.model, "crba")
-    size = crba.size if hasattr(crba, "size") else robot.n
+    size = crba.size
     reference = np.empty((check_samples, size, size))
     crba.compute(check, reference)
     return [compare_method(robot, method, q, reference, check) for method in (methods or list(BACKENDS))]

@@ -34,6 +34,26 @@ class Tally:
 TALLY = Tally()
 
 
+@dataclass(frozen=True)
+class Operations:
+    """Arithmetic of one sample, stage by stage, and the H the counted run produced.
+
+    Attributes:
+        stages: ``{stage name: Tally}`` in execution order.
+        H: the ``(n, n)`` matrix computed by the counted run (to check it against the kernel).
+
+    """
+
+    stages: dict[str, Tally]
+    H: np.ndarray
+
+    @property
+    def total(self) -> Tally:
+        """All stages together."""
+        return Tally(sum(t.mul for t in self.stages.values()), sum(t.add for t in self.stages.values()),
+                     sum(t.trig for t in self.stages.values()))
+
+
 def _value(x):
     return x.value if isinstance(x, Counted) else x
 

@@ -18,10 +18,14 @@ and column j of ``A12`` is ``F_j``; the base axes come first.
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 from numba import njit, prange
 
+from inertia_study.dynamics import opcount
 from inertia_study.dynamics.backends.chain import Chain, chain_from_model
+from inertia_study.dynamics.opcount import Operations
 
 BLOCK = 256  # samples per parallel task; scratch arrays are allocated once per block
 
@@ -214,6 +218,11 @@ class BatchedCRBA:
         self.chain: Chain = chain_from_model(model)
         self.unrelated = unrelated_pairs(self.chain.parent)
 
+    @property
+    def size(self) -> int:
+        """Rows of H: the joints, plus 6 for a floating base."""
+        return self.chain.n + (6 if self.chain.base is not None else 0)
+
     def compute(self, q: np.ndarray, out: np.ndarray) -> None:
         """Fill ``out`` ``(T, n, n)`` with H at joint coordinates ``q`` ``(T, n)``.
 
@@ -227,3 +236,21 @@ class BatchedCRBA:
         _crba_batch(c.parent, c.prismatic, c.axis, c.placement_rotation, c.placement_translation, c.mass,
                     c.lever, c.inertia, self.unrelated, np.ascontiguousarray(joints, dtype=np.float64), out,
                     float(mass), np.asarray(lever, dtype=float), np.asarray(inertia, dtype=float), floating)
+
+    def count_operations(self, q: np.ndarray) -> Operations:
+        """Count one sample at ``q`` ``(size,)`` by running the kernel's Python source on counted numbers.
+
+        The kernel allocates its own scratch, so numpy's ``empty``/``zeros`` make object arrays while it runs.
+        """
+        c = self.chain
+        floating = c.base is not None
+        mass, lever, inertia = c.base if floating else (0.0, np.zeros(3), np.zeros((3, 3)))
+        joints = np.asarray(q, dtype=float)[6:] if floating else np.asarray(q, dtype=float)
+        out = opcount.scratch((1, self.size, self.size))
+        with opcount.python_mode(sys.modules[__name__], object_numpy=True), opcount.counting() as tally:
+            _crba_batch(c.parent, c.prismatic, opcount.counted(c.axis), opcount.counted(c.placement_rotation),
+                        opcount.counted(c.placement_translation), opcount.counted(c.mass),
+                        opcount.counted(c.lever), opcount.counted(c.inertia), self.unrelated,
+                        opcount.counted(joints[None]), out, opcount.Counted(mass), opcount.counted(lever),
+                        opcount.counted(inertia), floating)
+        return Operations({"all": tally}, opcount.values(out[0]))

@@ -9,7 +9,7 @@ multiplications and additions one sample really costs (:meth:`count_operations`)
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
@@ -17,27 +17,7 @@ from inertia_study.dynamics import opcount
 from inertia_study.dynamics.backends import spatial
 from inertia_study.dynamics.backends.batched import unrelated_pairs
 from inertia_study.dynamics.backends.linkframe import LinkChain, link_chain_from_model
-from inertia_study.dynamics.opcount import Tally
-
-
-@dataclass(frozen=True)
-class Operations:
-    """Arithmetic of one sample, stage by stage, and the H the counted run produced.
-
-    Attributes:
-        stages: ``{stage name: Tally}`` in execution order.
-        H: the ``(n, n)`` matrix computed by the counted run (to check it against the kernel).
-
-    """
-
-    stages: dict[str, Tally]
-    H: np.ndarray
-
-    @property
-    def total(self) -> Tally:
-        """All stages together."""
-        return Tally(sum(t.mul for t in self.stages.values()), sum(t.add for t in self.stages.values()),
-                     sum(t.trig for t in self.stages.values()))
+from inertia_study.dynamics.opcount import Operations
 
 
 def counted_links(links: LinkChain) -> LinkChain:

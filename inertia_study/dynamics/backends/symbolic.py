@@ -23,9 +23,8 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from inertia_study.dynamics import opcount
-from inertia_study.dynamics.backends.kernel import Operations
 from inertia_study.dynamics.backends.linkframe import link_chain_from_model
-from inertia_study.dynamics.opcount import Tally
+from inertia_study.dynamics.opcount import Operations, Tally
 
 SUBCHUNK = 512  # samples per numpy pass: keeps the temporaries in cache
 
