@@ -12,14 +12,28 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
 from inertia_study.io.codecs.jointstate_layout import JointStateLayout
 from inertia_study.io.codecs.mcap_bulk import MESSAGE_HEADER, message_header_dtype
-from inertia_study.io.writers.recording_topics import Topic
 
 CONSTANT_FIELDS = ("opcode", "length", "channel_id")
+
+
+class TopicLayouts(Protocol):
+    """A topic's message layouts, as a recording's ``Topic`` (io/writers/recording_topics.py) has them."""
+
+    @property
+    def named(self) -> JointStateLayout:
+        """The message layout with the names filled in."""
+        ...
+
+    @property
+    def unnamed(self) -> JointStateLayout:
+        """The message layout with an empty ``name`` array."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -56,7 +70,7 @@ def layout_fields(layout: JointStateLayout, at: int) -> dict[str, tuple]:
     return fields
 
 
-def sample_records(topics: Sequence[Topic], channel_ids: Sequence[int], *, named: bool) -> SampleRecords:
+def sample_records(topics: Sequence[TopicLayouts], channel_ids: Sequence[int], *, named: bool) -> SampleRecords:
     """The records of one sample; ``named`` picks each topic's layout with its names."""
     layouts = [topic.named if named else topic.unnamed for topic in topics]
     names, formats, offsets, starts = [], [], [], []
