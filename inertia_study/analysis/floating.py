@@ -62,7 +62,7 @@ def block_summary(stats, base_dofs: int, joint_names: tuple[str, ...]) -> dict:
     """Per block: row and column names and the ``max_abs``, ``min``, ``max``, ``mean`` (lists)."""
     names = {"base": list(joint_names[:base_dofs]), "joints": list(joint_names[base_dofs:])}
     axes = {"A11": ("base", "base"), "A12": ("base", "joints"), "A22": ("joints", "joints")}
-    out = {}
+    out: dict[str, object] = {}
     for block in BLOCKS:
         rows, cols = axes[block]
         values = {key: partitions(getattr(stats, key), base_dofs)[block] for key in ("max_abs", "min", "max", "mean")}

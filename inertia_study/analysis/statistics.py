@@ -100,6 +100,7 @@ class ElementAccumulator:
 
     def result(self) -> ElementStats:
         """The statistics of every sample added so far (labelled frame ``link``)."""
+        assert self.shift is not None, "no samples added"
         mean_d = self.sum / self.count
         var = np.maximum(self.sumsq / self.count - mean_d**2, 0.0)
         return ElementStats(

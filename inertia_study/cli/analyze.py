@@ -77,7 +77,8 @@ def analyze(
     options = trajectory_options(topic, fix, time, resample, start, end)
     model, motion = load_inputs(robot, trajectory, drives, options, strict_limits=strict_limits)
     path = trajectory
-    if mcap is None and rrd is None:
+    recording = rrd or mcap  # the one the viewer opens
+    if recording is None:
         if spawn:
             raise typer.BadParameter("needs --rrd or --mcap", param_hint="--spawn")
         link_stats = study_inertia(model, motion, method=method)
@@ -87,7 +88,7 @@ def analyze(
         if spawn:
             from inertia_study.io.viewer import open_viewer
 
-            open_viewer(rrd or mcap)
+            open_viewer(recording)
     stats = link_stats.referred(model.drives.gear_ratio, frame)
     for note in model.notes:
         warn(note)

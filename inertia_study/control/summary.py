@@ -24,7 +24,7 @@ def _num(x) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def _list(values) -> list:
+def _list(values) -> list | float | None:
     array = np.asarray(values)
     if array.dtype == bool:
         return array.tolist()

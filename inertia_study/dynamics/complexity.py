@@ -161,8 +161,8 @@ def generic_counts(max_joints: int = 20, *, symbolic_joints: int = 5, seed: int 
         for label, kind, method in COLUMNS:
             if kind == "paper":
                 values[label] = (PUBLISHED[method].products(N), PUBLISHED[method].additions(N))
-            elif method in counted:
-                tally = counted[method].stages["recursion"] if kind == "recursion" else counted[method].total
+            elif (ops := counted.get(method)) is not None:
+                tally = ops.stages["recursion"] if kind == "recursion" else ops.total
                 values[label] = (tally.mul, tally.add)
         rows.append(CountRow(N, values))
     return rows

@@ -132,6 +132,8 @@ def load_module(path: Path):
     if name in sys.modules:
         return sys.modules[name]
     spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"{path}: not a Python module", path=str(path))
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     try:

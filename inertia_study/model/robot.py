@@ -10,10 +10,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from inertia_study.model.drives import Drives
+
+if TYPE_CHECKING:  # pinocchio takes a while to import; the model is built elsewhere
+    import pinocchio as pin
 
 
 @dataclass(frozen=True)
@@ -41,7 +45,7 @@ class Robot:
     """
 
     name: str
-    model: object
+    model: pin.Model
     joint_names: tuple[str, ...]
     joint_types: tuple[str, ...]
     lower: np.ndarray

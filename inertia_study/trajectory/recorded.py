@@ -145,8 +145,9 @@ def _concatenate(recording: Recording, times: list[np.ndarray], joint_names, fix
     t_ns = np.concatenate(times)
     q = _columns([s.position for s in series], names, joint_names, fix)
     qd = None
-    if all(s.velocity is not None for s in series):
-        qd = _columns([s.velocity for s in series], names, joint_names, {j: 0.0 for j in fix})
+    velocities = [s.velocity for s in series if s.velocity is not None]
+    if len(velocities) == len(series):
+        qd = _columns(velocities, names, joint_names, {j: 0.0 for j in fix})
     notes = []
     backwards = sum(int(np.count_nonzero(np.diff(t) < 0)) for t in times)  # in reading order
     if backwards:
@@ -181,8 +182,9 @@ def _merge(recording: Recording, times: list[np.ndarray], joint_names, fix):
         tj, qj = tj[order][keep], qj[order][keep]
         q[:, i] = np.interp(t_all, tj, qj)
         spans.append((tj[0], tj[-1]))
-        if all(s.velocity is not None for _, s in parts):
-            vj = np.concatenate([s.velocity[:, s.names.index(name)] for _, s in parts])[order][keep]
+        velocities = [s.velocity[:, s.names.index(name)] for _, s in parts if s.velocity is not None]
+        if len(velocities) == len(parts):
+            vj = np.concatenate(velocities)[order][keep]
             qd[:, i] = np.interp(t_all, tj, vj)
         else:
             all_velocities = False

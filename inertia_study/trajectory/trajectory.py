@@ -135,7 +135,7 @@ def _fit_window(t, q, centre, window, degree: int, scale: float) -> tuple[np.nda
     rows = (1, 2) if degree >= 2 else (1,)
     estimates = []
     for z in _hankel_cholesky_solve(moments, degree + 1, rows):
-        estimate = 0.0
+        estimate = np.zeros(())  # broadcasts to the first term, like 0.0
         for x, w in zip(xs, window):
             weight = z[degree]
             for a in range(degree - 1, -1, -1):  # Horner: sum_a z_a x^a

@@ -48,7 +48,7 @@ def positive_definite(H: np.ndarray, *, diagonal: bool = False) -> np.ndarray:
     Only the lower triangle is read. A diagonal ``H`` needs only its diagonal (> 0).
     """
     if diagonal:
-        return (np.diagonal(H, axis1=1, axis2=2) > 0).all(axis=1)
+        return np.asarray((np.diagonal(H, axis1=1, axis2=2) > 0).all(axis=1))
     out = np.empty(len(H), dtype=np.bool_)
     _cholesky_ok(np.ascontiguousarray(H, dtype=np.float64), out)
     return out

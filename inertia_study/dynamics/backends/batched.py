@@ -231,7 +231,7 @@ class BatchedCRBA:
         """
         c = self.chain
         floating = c.base is not None
-        mass, lever, inertia = c.base if floating else (0.0, np.zeros(3), np.zeros((3, 3)))
+        mass, lever, inertia = c.base if c.base is not None else (0.0, np.zeros(3), np.zeros((3, 3)))
         joints = q[:, 6:] if floating else q
         _crba_batch(c.parent, c.prismatic, c.axis, c.placement_rotation, c.placement_translation, c.mass,
                     c.lever, c.inertia, self.unrelated, np.ascontiguousarray(joints, dtype=np.float64), out,
@@ -244,7 +244,7 @@ class BatchedCRBA:
         """
         c = self.chain
         floating = c.base is not None
-        mass, lever, inertia = c.base if floating else (0.0, np.zeros(3), np.zeros((3, 3)))
+        mass, lever, inertia = c.base if c.base is not None else (0.0, np.zeros(3), np.zeros((3, 3)))
         joints = np.asarray(q, dtype=float)[6:] if floating else np.asarray(q, dtype=float)
         out = opcount.scratch((1, self.size, self.size))
         with opcount.python_mode(sys.modules[__name__], object_numpy=True), opcount.counting() as tally:

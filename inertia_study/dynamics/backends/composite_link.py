@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit, prange
 
 from inertia_study.dynamics.backends.kernel import LinkKernelBackend
+from inertia_study.dynamics.backends.linkframe import LinkChain
 from inertia_study.dynamics.backends.spatial import axis_index, force_to_parent, link_transforms
 
 BLOCK = 256
@@ -147,7 +148,7 @@ class CompositeLink(LinkKernelBackend):
     name = "composite-link"
     floating = True
 
-    def _base(self, links):
+    def _base(self, links: LinkChain) -> tuple[float, np.ndarray, np.ndarray, bool]:
         if links.base is None:
             return 0.0, np.zeros(3), np.zeros((3, 3)), False
         return (*links.base, True)

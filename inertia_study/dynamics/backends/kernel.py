@@ -9,7 +9,9 @@ multiplications and additions one sample really costs (:meth:`count_operations`)
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from dataclasses import replace
+from typing import ClassVar, cast
 
 import numpy as np
 
@@ -25,7 +27,8 @@ def counted_links(links: LinkChain) -> LinkChain:
     base = None
     if links.base is not None:
         mass, first, inertia = links.base
-        base = (opcount.Counted(mass), opcount.counted(first), opcount.counted(inertia))
+        counted_mass = cast(float, opcount.Counted(mass))  # stands in for the float (the arrays hold Counted too)
+        base = (counted_mass, opcount.counted(first), opcount.counted(inertia))
     return replace(
         links,
         rotation=opcount.counted(links.rotation),
@@ -91,7 +94,7 @@ class SerialPathBackend(LinkKernelBackend):
     """
 
     serial = True
-    batch = None
+    batch: ClassVar[Callable[..., None]]  # set by each subclass
 
     def compute(self, q: np.ndarray, out: np.ndarray) -> None:
         """Fill ``out`` ``(T, n, n)`` with H at joint coordinates ``q`` ``(T, n)``."""

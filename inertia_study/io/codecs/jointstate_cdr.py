@@ -195,7 +195,7 @@ def decode(buffer: np.ndarray, offsets: np.ndarray, layout: Layout) -> tuple[np.
     sec = gather(buffer, offsets, 4, 1, "<i4")[:, 0].astype(np.int64)
     nanosec = gather(buffer, offsets, 8, 1, "<u4")[:, 0].astype(np.int64)
     position = gather(buffer, offsets, layout.position, k, "<f8")
-    velocity = gather(buffer, offsets, layout.velocity, k, "<f8") if layout.has_velocity else None
+    velocity = gather(buffer, offsets, layout.velocity, k, "<f8") if layout.velocity is not None else None
     return sec * 1_000_000_000 + nanosec, position, velocity
 
 
@@ -227,12 +227,12 @@ def encode(
     row.extend(struct.pack("<I", len(names)))
     for name in names:
         _put_string(row, name)
-    arrays = []
+    arrays: list[tuple[int, np.ndarray]] = []
     for values in (position, velocity, None):  # effort stays empty
         count = 0 if values is None else values.shape[1]
         _pad(row, 4)
         row.extend(struct.pack("<I", count))
-        if count:
+        if values is not None and count:
             _pad(row, 8)
             arrays.append((len(row), values))
             row.extend(bytes(8 * count))

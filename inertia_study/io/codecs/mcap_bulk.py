@@ -213,7 +213,7 @@ class BulkMcapWriter:
         if compressor is None:
             compressor = self._local.compressor = zstandard.ZstdCompressor(level=self._level, write_checksum=True)
         stream = compressor.compressobj(size=size)
-        return b"".join([*(stream.compress(memoryview(part).cast("B")) for part in parts), stream.flush()])
+        return b"".join([*(stream.compress(part.data.cast("B")) for part in parts), stream.flush()])
 
     def _write_chunk(self, compressing: Future, size: int, log_times: np.ndarray, offsets: dict[int, np.ndarray],
                      start: int, end: int) -> None:
@@ -251,7 +251,7 @@ class BulkMcapWriter:
         self._write_record(DataEnd(data_section_crc=0))
         summary_start = self._position
         builder = RecordBuilder()
-        groups = [
+        groups: list[tuple[int, Sequence[McapRecord]]] = [
             (Opcode.SCHEMA, self._schemas),
             (Opcode.CHANNEL, self._channels),
             (Opcode.STATISTICS, [self._statistics]),

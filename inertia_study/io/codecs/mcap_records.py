@@ -61,7 +61,7 @@ class SampleRecords:
 
 def layout_fields(layout: JointStateLayout, at: int) -> dict[str, tuple]:
     """Numpy fields of one Message record starting at byte ``at``: header, stamp, arrays."""
-    fields = message_header_dtype(at)
+    fields: dict[str, tuple] = dict(message_header_dtype(at))
     payload = at + MESSAGE_HEADER
     fields["sec"] = ("<i4", payload + layout.sec)
     fields["nanosec"] = ("<u4", payload + layout.nanosec)

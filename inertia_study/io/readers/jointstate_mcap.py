@@ -316,19 +316,26 @@ def read_recording(path: Path, topic: str | None = None) -> Recording:
         raise
     series = []
     for index, layout in enumerate(chosen.layouts):
-        arrays = {key: _take(chosen.parts[index][key]) for key in _FIELDS}  # one field at a time
-        series.append(JointStateSeries(names=layout.names, **arrays))
+        parts = chosen.parts[index]  # one field at a time
+        series.append(JointStateSeries(names=layout.names, header_ns=_take(parts["header_ns"]),
+                                       log_ns=_take(parts["log_ns"]), position=_take(parts["position"]),
+                                       velocity=_take_optional(parts["velocity"])))
     return Recording(topic=chosen.name, series=tuple(series), source=str(path), notes=(cut,) if cut else ())
 
 
-def _take(pieces: list) -> np.ndarray | None:
+def _take(pieces: list) -> np.ndarray:
     """Concatenate per-chunk arrays and empty the list (peak memory: one field twice)."""
-    if pieces[0] is None:  # velocity: absent in this layout
-        pieces.clear()
-        return None
     whole = np.concatenate(pieces)
     pieces.clear()
     return whole
+
+
+def _take_optional(pieces: list) -> np.ndarray | None:
+    """:func:`_take`, or None for a field absent in this layout (velocity)."""
+    if pieces[0] is None:
+        pieces.clear()
+        return None
+    return _take(pieces)
 
 
 def choose_topic(scanner: _Scanner, topic: str | None, path: Path) -> _Topic:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import yaml
 
@@ -34,7 +34,7 @@ class Mapping(dict):
             return self._missing(key, context)
         return self[key]
 
-    def _missing(self, key: str, context: str) -> Any:
+    def _missing(self, key: str, context: str) -> NoReturn:
         raise self.fail(None, f"missing field {key!r}{context}")
 
     def number(self, key: str, default: float | None = None, *, what: str = "") -> float:
@@ -81,7 +81,7 @@ class _Loader(yaml.SafeLoader):
 
 def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> Mapping:
     result = Mapping()
-    result.path = loader.source_path  # type: ignore[attr-defined]
+    result.path = loader.source_path
     result.line = node.start_mark.line + 1
     result.lines = {}
     for key_node, value_node in node.value:
@@ -101,7 +101,7 @@ def load_yaml(path: Path) -> Mapping:
     except OSError as err:
         raise DescriptionError(f"{path}: cannot read: {err.strerror or err}") from err
     loader = _Loader(text)
-    loader.source_path = path  # type: ignore[attr-defined]
+    loader.source_path = path
     try:
         data = loader.get_single_data()
     except yaml.YAMLError as err:

@@ -145,7 +145,7 @@ class RrdRecording:
 
         rec, robot = self.rec, self.robot
         rec.send_recording_name(f"{robot.name} along {Path(self.trajectory.source).name or 'trajectory'}")
-        rec.send_property("inertia_study", rr.AnyValues(**{"tool_version": __version__, **{k: str(v) for k, v in properties.items()}}))
+        rec.send_property("inertia_study", rr.AnyValues(drop_untyped_nones=True, **{"tool_version": __version__, **{k: str(v) for k, v in properties.items()}}))
         joints = list(robot.joint_names)
         for name in ("q", "qd", "qdd"):
             rec.log(f"{ENTITY_JOINTS}/{name}", rr.SeriesLines(names=joints, colors=self.colors), static=True, strict=True)

@@ -99,7 +99,7 @@ def recording_attachments(robot: Robot, trajectory_path: Path | None) -> list[tu
     files = [robot.source, robot.drives.source]
     if trajectory_path is not None and Path(trajectory_path).suffix.lower() in PROGRAM_SUFFIXES:
         files.append(trajectory_path)
-    found = []
+    found: list[tuple[Path, bytes]] = []
     for path in files:
         if path is not None and Path(path).is_file() and Path(path) not in [p for p, _ in found]:
             found.append((Path(path), Path(path).read_bytes()))

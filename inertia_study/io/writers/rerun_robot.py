@@ -186,9 +186,11 @@ class UrdfRobot:
     def __init__(self, robot: Robot, *, root: str = ENTITY_ROBOT) -> None:
         import rerun.urdf as rru
 
+        assert robot.source is not None, "a URDF robot is read from its file"
         self.robot = robot
+        self.source = Path(robot.source)
         self.root = root
-        self.tree = rru.UrdfTree.from_file_path(Path(robot.source), entity_path_prefix=root.strip("/"))
+        self.tree = rru.UrdfTree.from_file_path(self.source, entity_path_prefix=root.strip("/"))
         self.joints = {joint.name: joint for joint in self.tree.joints()}
         self.hidden = (f"{root}/{self.tree.name}/collision_geometries/**",)  # the visual meshes are shown
 
@@ -198,7 +200,7 @@ class UrdfRobot:
 
         rec.log(self.root, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, strict=True)
         saved = {key: os.environ.get(key) for key in ("ROS_PACKAGE_PATH", "AMENT_PREFIX_PATH")}
-        os.environ.update(package_path_env(Path(self.robot.source)))
+        os.environ.update(package_path_env(self.source))
         try:
             self.tree.log_urdf_to_recording(rec)
         finally:
@@ -236,7 +238,7 @@ class UrdfRobot:
 def reach(robot: Robot) -> float:
     """Sum of the joint offsets [m]: a length scale of the robot for the camera."""
     model = robot.model
-    return float(sum(np.linalg.norm(model.jointPlacements[j].translation) for j in range(1, model.njoints))) or 1.0
+    return sum((float(np.linalg.norm(model.jointPlacements[j].translation)) for j in range(1, model.njoints)), 0.0) or 1.0
 
 
 def eye_controls(robot: Robot):

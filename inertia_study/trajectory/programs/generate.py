@@ -86,9 +86,9 @@ def plan_move(move, q0: np.ndarray, program: Program, robot: Robot, frames: _Fra
         return segment, detail + f", {move.profile}"
     checks = LinChecks(robot.lower, robot.upper, program.limits.velocity, program.singularity_threshold,
                        robot.joint_names, robot.joint_types)
-    segment = LinSegment(move, q0, frames.get_frame(move.frame, move.where), checks)
-    length, angle = np.linalg.norm(segment.offset), np.degrees(np.linalg.norm(segment.axis))
-    return segment, f"frame {move.frame}: {length:.4g} m, {angle if angle > 1e-9 else 0.0:.4g} deg, {move.profile}"
+    lin = LinSegment(move, q0, frames.get_frame(move.frame, move.where), checks)
+    length, angle = np.linalg.norm(lin.offset), np.degrees(np.linalg.norm(lin.axis))
+    return lin, f"frame {move.frame}: {length:.4g} m, {angle if angle > 1e-9 else 0.0:.4g} deg, {move.profile}"
 
 
 @dataclass(frozen=True)

@@ -65,11 +65,12 @@ def synchronised_profile(
     return profile, leading
 
 
-def ptp_target(move: Ptp, q0: np.ndarray, kinematics: Kinematics, lower: np.ndarray, upper: np.ndarray,
+def ptp_target(move: Ptp, q0: np.ndarray, kinematics: Kinematics | None, lower: np.ndarray, upper: np.ndarray,
                joint_names: tuple[str, ...]) -> np.ndarray:
     """The joint target of a PTP move: given joints, or the IK solution of its pose."""
     if move.joints is not None:
         return np.where(np.isnan(move.joints), q0, move.joints)
+    assert kinematics is not None, "a pose target comes with its frame's kinematics"
     start = kinematics.pose(q0)
     target = target_placement(move.pose, start)
     seed = q0 if move.seed is None else move.seed

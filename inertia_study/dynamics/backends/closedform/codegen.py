@@ -119,7 +119,9 @@ class _Builder:
         else:  # one variable times a smaller monomial, preferring one already built
             options = [k for k, e in enumerate(m) if e]
             k = next((k for k in options if self._less(m, k) in self.monomials), options[-1])
-            name = self.p.emit("*", self.p.variable(k), self.monomial(self._less(m, k)))
+            rest = self.monomial(self._less(m, k))
+            assert rest is not None  # m has degree 2 or more: the rest is not the constant monomial
+            name = self.p.emit("*", self.p.variable(k), rest)
         self.monomials[m] = name
         return name
 

@@ -66,7 +66,8 @@ class _Algebra:
         from sympy import QQ
         from sympy.polys.rings import ring
 
-        names, sources, self.symbols = [], [], {}
+        names: list[str] = []
+        sources: list[tuple[int, str]] = []
         for j in range(links.n):
             if links.prismatic[j]:
                 names.append(f"Q{j + 1}")
@@ -193,7 +194,8 @@ def row_link_frame(alg: _Algebra, i: int) -> dict[int, object]:
 def row_base_frame(alg: _Algebra, i: int) -> dict[int, object]:
     """Row i of H derived literally in the base frame (for checking the link-frame route)."""
     L = alg.links
-    W, dW = {}, {}  # W_j; (k, j): dW_j/dq_k
+    W: dict[int, list] = {}  # W_j
+    dW: dict[tuple[int, int], list] = {}  # (k, j): dW_j/dq_k
     for j in range(L.n):
         p = L.parent[j]
         A = alg.joint(j)
