@@ -2,7 +2,8 @@
 
 * import-linter runs the contracts of pyproject.toml (``[tool.importlinter]``): the layers,
   no cycles inside a layer, no file-format or CLI packages in the core;
-* no module imports a private name (``_x``) of another module of the package.
+* no module imports a private name (``_x``) of another module of the package;
+* mypy (``[tool.mypy]``) is clean on the package.
 """
 
 from __future__ import annotations
@@ -107,3 +108,10 @@ def test_no_module_uses_private_names_of_another():
                      for o in private_imports(path.read_text(), module, is_package=is_package)]
     assert not offences, "private names used across modules:\n" + "\n".join(offences)
 
+
+def test_mypy_is_clean():
+    from mypy import api
+
+    stdout, stderr, status = api.run(["--config-file", str(ROOT / "pyproject.toml"),
+                                      "--cache-dir", str(ROOT / ".mypy_cache"), str(PACKAGE)])
+    assert status == 0, stdout + stderr
