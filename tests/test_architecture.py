@@ -21,7 +21,7 @@ PACKAGE = ROOT / "inertia_study"
 def test_import_contracts_are_kept():
     lint_imports = Path(sys.executable).with_name("lint-imports")
     assert lint_imports.exists(), f"{lint_imports} missing: install the test extra (pip install -e '.[test]')"
-    path = os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])  # this checkout's package
+    path = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))  # this checkout's package
     done = subprocess.run([str(lint_imports), "--no-cache", "--no-logo", str(ROOT / "pyproject.toml")],
                           cwd=ROOT, env={**os.environ, "PYTHONPATH": path}, capture_output=True, text=True)
     assert done.returncode == 0, done.stdout + done.stderr
