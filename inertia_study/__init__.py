@@ -1,6 +1,6 @@
 """inertia-study: the joint-space inertia matrix of an arm along its motions, as the motors see it."""
 
-__version__ = "0.1.0"
+from inertia_study.version import __version__
 
 __all__ = ["__version__", "load_model"]
 

@@ -77,7 +77,8 @@ def analyze(
         check_writable(output)
     options = trajectory_options(topic, fix, time, resample, start, end)
     robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits)
-    if mcap is None and rrd is None:
+    recording = rrd or mcap  # the one the viewer opens
+    if recording is None:
         if spawn:
             raise typer.BadParameter("needs --rrd or --mcap", param_hint="--spawn")
         link_stats = study_inertia(robot, trajectory, method=method)
@@ -87,7 +88,7 @@ def analyze(
         if spawn:
             from inertia_study.io.viewer import open_viewer
 
-            open_viewer(rrd or mcap)
+            open_viewer(recording)
     stats = link_stats.referred(robot.drives, frame)
     for note in robot.notes:
         warn(note)

@@ -18,12 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from inertia_study import __version__
 from inertia_study.analysis.coupling.metrics import VariationThresholds
 from inertia_study.control.tuning import CONTROLLERS, Gains, check_request, closed_loop_poles, tune
 from inertia_study.dynamics.inertia import inertia_matrices
 from inertia_study.errors import InertiaStudyError
 from inertia_study.model.drives import Frame
+from inertia_study.version import __version__
 
 FORMAT = "inertia-study-model"
 VERSION = 1

@@ -173,11 +173,14 @@ class _Fields:
             raise ModelFormatError(f"{self._name(key)} must be an integer, found {value!r}")
         return value
 
-    def text(self, key: str, *, optional: bool = False) -> str:
+    def text(self, key: str) -> str:
         value = self.get(key)
-        if not (isinstance(value, str) or (optional and value is None)):
+        if not isinstance(value, str):
             raise ModelFormatError(f"{self._name(key)} must be a string, found {value!r}")
         return value
+
+    def optional_text(self, key: str) -> str | None:
+        return None if self.get(key) is None else self.text(key)
 
     def items(self) -> list[tuple[str, _Fields]]:
         """The members of an object of objects, each as :class:`_Fields`."""
@@ -278,8 +281,8 @@ def _models_from(fields: _Fields) -> ModelSelection:
 def _source_from(fields: _Fields) -> RunSource:
     return RunSource(
         robot=fields.text("robot"),
-        robot_source=fields.text("robot_source", optional=True),
-        drives_source=fields.text("drives_source", optional=True),
+        robot_source=fields.optional_text("robot_source"),
+        drives_source=fields.optional_text("drives_source"),
         trajectory=fields.text("trajectory"),
         derivatives=fields.text("derivatives"),
         samples=fields.integer("samples"),

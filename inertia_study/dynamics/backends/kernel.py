@@ -9,7 +9,9 @@ multiplications and additions one sample really costs (:meth:`count_operations`)
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, replace
+from collections.abc import Callable
+from dataclasses import replace
+from typing import ClassVar, cast
 
 import numpy as np
 
@@ -17,27 +19,7 @@ from inertia_study.dynamics import opcount
 from inertia_study.dynamics.backends import spatial
 from inertia_study.dynamics.backends.batched import unrelated_pairs
 from inertia_study.dynamics.backends.linkframe import LinkChain, link_chain_from_model
-from inertia_study.dynamics.opcount import Tally
-
-
-@dataclass(frozen=True)
-class Operations:
-    """Arithmetic of one sample, stage by stage, and the H the counted run produced.
-
-    Attributes:
-        stages: ``{stage name: Tally}`` in execution order.
-        H: the ``(n, n)`` matrix computed by the counted run (to check it against the kernel).
-
-    """
-
-    stages: dict[str, Tally]
-    H: np.ndarray
-
-    @property
-    def total(self) -> Tally:
-        """All stages together."""
-        return Tally(sum(t.mul for t in self.stages.values()), sum(t.add for t in self.stages.values()),
-                     sum(t.trig for t in self.stages.values()))
+from inertia_study.dynamics.opcount import Operations
 
 
 def counted_links(links: LinkChain) -> LinkChain:
@@ -45,7 +27,8 @@ def counted_links(links: LinkChain) -> LinkChain:
     base = None
     if links.base is not None:
         mass, first, inertia = links.base
-        base = (opcount.Counted(mass), opcount.counted(first), opcount.counted(inertia))
+        counted_mass = cast(float, opcount.Counted(mass))  # stands in for the float (the arrays hold Counted too)
+        base = (counted_mass, opcount.counted(first), opcount.counted(inertia))
     return replace(
         links,
         rotation=opcount.counted(links.rotation),
@@ -111,7 +94,7 @@ class SerialPathBackend(LinkKernelBackend):
     """
 
     serial = True
-    batch = None
+    batch: ClassVar[Callable[..., None]]  # set by each subclass
 
     def compute(self, q: np.ndarray, out: np.ndarray) -> None:
         """Fill ``out`` ``(T, n, n)`` with H at joint coordinates ``q`` ``(T, n)``."""

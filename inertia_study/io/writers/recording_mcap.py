@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 
-from inertia_study import __version__
 from inertia_study.analysis.elements import coupling, frame_elements
 from inertia_study.errors import OutputError
 from inertia_study.io.codecs.jointstate_layout import MESSAGE_DEFINITION, SCHEMA_NAME
@@ -27,6 +26,7 @@ from inertia_study.io.writers.recording_topics import recording_topics
 from inertia_study.model.drives import FRAMES, Frame
 from inertia_study.model.robot import Robot
 from inertia_study.trajectory.trajectory import Trajectory
+from inertia_study.version import __version__
 
 PROFILE = "ros2"
 CHUNK_SECONDS = 1.0  # trajectory time per MCAP chunk, at most

@@ -30,7 +30,6 @@ from pathlib import Path
 
 import numpy as np
 
-from inertia_study import __version__
 from inertia_study.analysis.elements import coupling, coupling_pairs, element_names
 from inertia_study.io.writers.outputs import AtomicOutput, write_error
 from inertia_study.io.writers.rerun_robot import ENTITY_ROBOT, eye_controls, robot_drawing
@@ -38,6 +37,7 @@ from inertia_study.model.drives import Frame
 from inertia_study.model.robot import Robot
 from inertia_study.model.units import element_units
 from inertia_study.trajectory.trajectory import Trajectory
+from inertia_study.version import __version__
 
 APPLICATION_ID = "inertia_study"
 TIMELINE = "trajectory_time"
@@ -145,7 +145,7 @@ class RrdRecording:
 
         rec, robot = self.rec, self.robot
         rec.send_recording_name(f"{robot.name} along {Path(self.trajectory.source).name or 'trajectory'}")
-        rec.send_property("inertia_study", rr.AnyValues(**{"tool_version": __version__, **{k: str(v) for k, v in properties.items()}}))
+        rec.send_property("inertia_study", rr.AnyValues(drop_untyped_nones=True, **{"tool_version": __version__, **{k: str(v) for k, v in properties.items()}}))
         joints = list(robot.joint_names)
         for name in ("q", "qd", "qdd"):
             rec.log(f"{ENTITY_JOINTS}/{name}", rr.SeriesLines(names=joints, colors=self.colors), static=True, strict=True)

@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from inertia_study import __version__
 from inertia_study.io.writers.outputs import check_output
 from inertia_study.model.robot import Robot
 from inertia_study.trajectory.trajectory import Trajectory
+from inertia_study.version import __version__
 
 PROGRAM_SUFFIXES = (".yaml", ".yml")  # trajectory files that are motion programs (attached)
 MEDIA_TYPES = {".urdf": "application/xml", ".xml": "application/xml", ".mjcf": "application/xml",
@@ -99,7 +99,7 @@ def recording_attachments(robot: Robot, trajectory_path: Path | None) -> list[tu
     files = [robot.source, robot.drives.source]
     if trajectory_path is not None and Path(trajectory_path).suffix.lower() in PROGRAM_SUFFIXES:
         files.append(trajectory_path)
-    found = []
+    found: list[tuple[Path, bytes]] = []
     for path in files:
         if path is not None and Path(path).is_file() and Path(path) not in [p for p, _ in found]:
             found.append((Path(path), Path(path).read_bytes()))
