@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from inertia_study.cli import app, user_errors
+from inertia_study.cli import FLAGS, app, user_errors
 from inertia_study.dynamics.backends import BACKENDS
 
 
@@ -50,12 +50,15 @@ def methods(
     print(table(["method", "max |H - H_crba| / max |H|", "products", "additions", "sin+cos", "ns/sample", "setup [s]"], rows))
     for r in reports:
         if r.note:
-            print(f"  {r.method}: {r.note}")
+            print(f"  {r.method}: {report_dict(r)['note']}")
 
 
 def report_dict(report) -> dict:
     """A :class:`~inertia_study.dynamics.methods.MethodReport` as plain JSON values (NaN as null)."""
     out = dict(report.__dict__)
+    error = out.pop("error")
+    if error is not None:
+        out["note"] = error.spelled(FLAGS)
     for key, value in out.items():
         if isinstance(value, float) and value != value:
             out[key] = None

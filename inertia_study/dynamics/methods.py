@@ -35,6 +35,7 @@ class MethodReport:
         seconds_per_sample: measured wall time per sample [s].
         setup_seconds: building the backend (derivation, compilation, cache) [s].
         note: why unsupported, or a remark.
+        error: the backend's refusal, when it refused the robot (its message is ``note``).
 
     """
 
@@ -47,6 +48,7 @@ class MethodReport:
     seconds_per_sample: float = float("nan")
     setup_seconds: float = float("nan")
     note: str = ""
+    error: InertiaStudyError | None = None
 
 
 def random_configurations(robot: Robot, samples: int, *, seed: int = 0) -> np.ndarray:
@@ -82,7 +84,7 @@ def compare_method(robot: Robot, method: str, q: np.ndarray, reference: np.ndarr
     try:
         backend = make_backend(robot.model, method)
     except InertiaStudyError as err:
-        return MethodReport(method, False, note=str(err))
+        return MethodReport(method, False, note=str(err), error=err)
     setup = time.perf_counter() - start
     size = reference.shape[1]
     H = np.empty_like(reference)
