@@ -120,6 +120,7 @@ def test_cache_is_keyed_by_parameters(tmp_path, monkeypatch):
     model.inertias[2] = pin.Inertia(body.mass + 1e-9, body.lever, body.inertia)  # another robot
     assert make_backend(model, "symbolic-numpy").path != first
     assert not list((tmp_path / "closedform").glob("*.tmp"))
+    assert not list((tmp_path / "closedform").glob(".*.partial"))
 
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")

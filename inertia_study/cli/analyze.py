@@ -25,7 +25,7 @@ from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD
 from inertia_study.dynamics.inertia import FRAMES
 from inertia_study.io.resources import DEFAULT_TRAJECTORY
 from inertia_study.io.tables import fmt, matrix_table, table
-from inertia_study.io.writers.textfile import check_writable, write_text_atomic
+from inertia_study.io.writers.outputs import check_output, write_text_atomic
 from inertia_study.model.units import element_units
 
 FRAME_MEANING = {
@@ -73,7 +73,7 @@ def analyze(
     check_choice(frame, FRAMES, "--frame")
     check_choice(method, list(BACKENDS), "--method")
     if output is not None:
-        check_writable(output)
+        check_output(output, force=True)
     options = trajectory_options(topic, fix, time, resample, start, end)
     model, motion = load_inputs(robot, trajectory, drives, options, strict_limits=strict_limits)
     path = trajectory

@@ -111,10 +111,10 @@ def export(
     from inertia_study.control.export import EXPORT_FRAMES, build_export
     from inertia_study.control.tuning import check_request
     from inertia_study.io.model_json import write_model
-    from inertia_study.io.writers.textfile import check_writable
+    from inertia_study.io.writers.outputs import check_output
 
     check_choice(frame, EXPORT_FRAMES, "--frame")
-    check_writable(output)
+    check_output(output, force=True)
     check_request(2 * np.pi * bandwidth_hz, damping, controller)
     reading = trajectory_options(topic, fix, time, resample, start, end)
     study = run_study(robot, trajectory, drives, method, strict_limits, reading, needs_drives=frame == "motor",

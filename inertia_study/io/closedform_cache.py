@@ -17,7 +17,6 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +31,7 @@ from inertia_study.dynamics.backends.closedform.codegen import (
 from inertia_study.dynamics.backends.closedform.derive import derive
 from inertia_study.dynamics.backends.linkframe import LinkChain
 from inertia_study.errors import InertiaStudyError
+from inertia_study.io.writers.outputs import atomic_path, write_text_atomic
 
 GENERATOR = "inertia-study closed form 1"
 
@@ -78,19 +78,6 @@ def model_key(links: LinkChain, budget: float = PRUNE) -> str:
     return digest.hexdigest()
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to a temporary file beside ``path``, then rename it into place."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-
-
 def generate(links: LinkChain, key: str, budget: float = PRUNE) -> tuple[str, str]:
     """``(python source, C source)`` of the closed form of ``links``."""
     strategy, program = best_program(derive(links), budget)
@@ -118,8 +105,9 @@ def module_path(links: LinkChain, budget: float = PRUNE) -> Path:
     path = cache_dir() / f"{key}.py"
     if not path.is_file():
         python, c = generate(links, key, budget)
-        write_atomic(path.with_suffix(".c"), c)
-        write_atomic(path, python)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(path.with_suffix(".c"), c)
+        write_text_atomic(path, python)
     return path
 
 
@@ -150,15 +138,10 @@ def shared_library(path: Path) -> Path:
     compiler = os.environ.get("CC", "cc")
     if shutil.which(compiler) is None:
         raise CompilerNotFound(compiler)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{so.name}.", suffix=".tmp")
-    os.close(handle)
-    try:
-        done = subprocess.run([compiler, "-O2", "-shared", "-fPIC", "-o", temporary, str(path.with_suffix(".c")), "-lm"],
+    with atomic_path(so, mode=0o777) as partial:  # a shared library is executable
+        done = subprocess.run([compiler, "-O2", "-shared", "-fPIC", "-o", str(partial), str(path.with_suffix(".c")), "-lm"],
                               capture_output=True, text=True)
         if done.returncode != 0:
             first = (done.stderr.strip().splitlines() or ["(no message)"])[0]
             raise CompileError(f"{path.with_suffix('.c')}: {compiler} failed: {first}")
-        os.replace(temporary, so)
-    finally:
-        Path(temporary).unlink(missing_ok=True)
     return so

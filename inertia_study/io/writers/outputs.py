@@ -1,21 +1,32 @@
 """Output files: checked before any work starts, written under a temporary name, renamed at the end.
 
-A file carries its final name only once it is complete: writers open
-:class:`AtomicOutput`, write to ``<dir>/.<name>.<random>.partial`` and :meth:`~AtomicOutput.commit`
-renames it. On an error the partial file is removed; a killed process leaves it behind (its
-complete part stays readable) but never the final name.
+The one place that writes files atomically. A file carries its final name only once it is
+complete: it is written to ``<dir>/.<name>.<random>.partial`` (created exclusively, in the
+destination's folder, so the rename cannot cross file systems), flushed to disk
+(``fsync``) and renamed over the final name. On an error the partial file is removed; a
+killed process leaves it behind (its complete part stays readable) but never the final name.
+
+* :class:`AtomicOutput`: an open binary stream with :meth:`~AtomicOutput.commit` and
+  :meth:`~AtomicOutput.abort`, for writers that stream (the recordings).
+* :func:`atomic_stream`: the same as a context manager (text or binary).
+* :func:`atomic_path`: a partial *path*, for writers that want a file name (a compiler).
+* :func:`atomic_folder`: a whole folder built under a partial name (the report).
+* :func:`write_text_atomic`: one text file in one call.
 """
 
 from __future__ import annotations
 
 import errno
+import io
 import os
+import shutil
 import tempfile
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import IO
 
 from inertia_study.errors import OutputError
-from inertia_study.io.writers.textfile import current_umask
 
 PARTIAL_SUFFIX = ".partial"
 
@@ -27,7 +38,7 @@ def check_output(path: Path, *, inputs: Iterable[Path | str | None] = (), force:
     without ``force``, and a path equal to one of ``inputs`` (even with ``force``).
     """
     path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
+    folder = _folder(path)
     if not folder.is_dir():
         raise OutputError(f"{path}: output directory {folder} does not exist")
     if not os.access(folder, os.W_OK | os.X_OK):
@@ -45,13 +56,54 @@ def check_output(path: Path, *, inputs: Iterable[Path | str | None] = (), force:
 
 def write_error(path: Path, err: OSError) -> OutputError:
     """An :class:`OutputError` naming the final path and what the system said."""
+    if isinstance(err, OutputError):
+        return err
     if err.errno == errno.ENOSPC:
-        return OutputError(f"{path}: disk full while writing (no space left on device)")
+        return OutputError(f"{path}: disk full while writing ({err.strerror or 'no space left on device'})")
     return OutputError(f"{path}: cannot write: {err.strerror or err}")
 
 
+def current_umask() -> int:
+    """The process umask (read by setting and restoring it)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _folder(path: Path) -> Path:
+    return path.parent if str(path.parent) else Path(".")
+
+
+def _partial_file(path: Path) -> tuple[int, Path]:
+    """A new, empty partial file beside ``path``: its descriptor and name."""
+    handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=PARTIAL_SUFFIX, dir=_folder(path))
+    return handle, Path(name)
+
+
+def _publish(partial: Path, path: Path, *, mode: int = 0o666) -> None:
+    """Give the complete ``partial`` the usual mode and rename it to ``path``; sync the folder."""
+    os.chmod(partial, mode & ~current_umask())  # mkstemp and mkdtemp make 0600 / 0700
+    os.replace(partial, path)
+    try:  # the rename itself reaches the disk with the folder
+        folder = os.open(_folder(path), os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(folder)
+    except OSError:
+        pass
+    finally:
+        os.close(folder)
+
+
+def _sync(stream: IO) -> None:
+    """Flush ``stream`` and its file to the disk."""
+    stream.flush()
+    os.fsync(stream.fileno())
+
+
 class AtomicOutput:
-    """A binary file written under a temporary name in the destination's directory.
+    """A binary file written under a partial name in the destination's directory.
 
     Attributes:
         path: the final name.
@@ -63,20 +115,17 @@ class AtomicOutput:
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
         try:
-            handle, name = tempfile.mkstemp(
-                prefix=f".{self.path.name}.", suffix=PARTIAL_SUFFIX, dir=self.path.parent or "."
-            )
+            handle, self.partial = _partial_file(self.path)
         except OSError as err:
             raise write_error(self.path, err) from err
-        self.partial = Path(name)
         self.stream = os.fdopen(handle, "wb")
 
     def commit(self) -> None:
-        """Close and rename to the final name."""
+        """Flush to disk, close and rename to the final name."""
         try:
+            _sync(self.stream)
             self.stream.close()
-            os.chmod(self.partial, 0o666 & ~current_umask())  # mkstemp makes 0600
-            os.replace(self.partial, self.path)
+            _publish(self.partial, self.path)
         except OSError as err:
             self.abort()
             raise write_error(self.path, err) from err
@@ -87,8 +136,108 @@ class AtomicOutput:
             self.stream.close()
         except OSError:
             pass
-        try:
-            self.partial.unlink()
-        except OSError:
-            pass
+        self.partial.unlink(missing_ok=True)
 
+
+@contextmanager
+def atomic_stream(path: Path, *, text: bool = False) -> Iterator[IO]:
+    """An open partial file, named ``path`` when the block ends without an error.
+
+    Raises:
+        OutputError: the file cannot be created or written (the partial file is removed).
+
+    """
+    output = AtomicOutput(path)
+    stream: IO = output.stream
+    if text:
+        stream = output.stream = io.TextIOWrapper(output.stream, encoding="utf-8")
+    try:
+        yield stream
+    except OSError as err:
+        output.abort()
+        raise write_error(output.path, err) from err
+    except BaseException:
+        output.abort()
+        raise
+    output.commit()
+
+
+@contextmanager
+def atomic_path(path: Path, *, mode: int = 0o666) -> Iterator[Path]:
+    """The name of an empty partial file to fill; renamed to ``path`` when the block ends.
+
+    For writers that take a file name rather than a stream. The partial file is synced,
+    given ``mode`` (less the umask) and renamed on success, removed on any error.
+
+    Raises:
+        OutputError: the partial file cannot be created, synced or renamed.
+
+    """
+    path = Path(path)
+    try:
+        handle, partial = _partial_file(path)
+        os.close(handle)
+    except OSError as err:
+        raise write_error(path, err) from err
+    try:
+        yield partial
+        with open(partial, "rb+") as written:
+            os.fsync(written.fileno())
+        _publish(partial, path, mode=mode)
+    except OSError as err:
+        partial.unlink(missing_ok=True)
+        raise write_error(path, err) from err
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
+
+
+@contextmanager
+def atomic_folder(path: Path) -> Iterator[Path]:
+    """A partial folder to fill; it replaces the folder ``path`` when the block ends.
+
+    An earlier folder at ``path`` is moved aside first and deleted once the new one is in
+    place (restored if the rename fails). The files written in the block are synced.
+
+    Raises:
+        OutputError: the folder cannot be created, written or renamed (nothing is left).
+
+    """
+    path = Path(path)
+    try:
+        partial = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=PARTIAL_SUFFIX, dir=_folder(path)))
+    except OSError as err:
+        raise write_error(path, err) from err
+    old: Path | None = None
+    try:
+        yield partial
+        for written in sorted(partial.rglob("*")):
+            if written.is_file():
+                with open(written, "rb+") as handle:
+                    os.fsync(handle.fileno())
+        if path.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=_folder(path)))
+            os.replace(path, old / path.name)
+        _publish(partial, path, mode=0o777)
+    except BaseException as err:
+        shutil.rmtree(partial, ignore_errors=True)
+        if old is not None and (old / path.name).exists() and not path.exists():
+            os.replace(old / path.name, path)
+        if isinstance(err, OSError):
+            raise write_error(path, err) from err
+        raise
+    finally:
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path``; on any failure no file is left under ``path``.
+
+    Raises:
+        OutputError: the folder is missing or not writable, or the write fails.
+
+    """
+    check_output(path, force=True)
+    with atomic_stream(path, text=True) as stream:
+        stream.write(text)

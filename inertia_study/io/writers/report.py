@@ -13,8 +13,6 @@ import base64
 import html
 import json
 import os
-import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +21,7 @@ import numpy as np
 from inertia_study.errors import OutputError
 from inertia_study.io.tables import ZERO, fmt
 from inertia_study.io.writers import report_plots
+from inertia_study.io.writers.outputs import atomic_folder
 
 MARKER = "report.md"  # a folder holding this file is a report we may replace
 
@@ -254,26 +253,11 @@ def check_report_target(path: Path) -> None:
 def write_report(path: Path, report: Report) -> None:
     """Write the report folder: built beside ``path``, then renamed into place."""
     check_report_target(path)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent))
-    old = None
-    try:
+    with atomic_folder(path) as folder:
         for name, data in report.files.items():
-            target = tmp / name
+            target = folder / name
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_bytes(data)
-        os.chmod(tmp, 0o755)
-        if path.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))
-            os.replace(path, old / "report")
-        os.replace(tmp, path)
-    except OSError as err:
-        shutil.rmtree(tmp, ignore_errors=True)
-        if old is not None and (old / "report").exists() and not path.exists():
-            os.replace(old / "report", path)
-        raise OutputError(f"{path}: cannot write: {err.strerror or err}") from err
-    finally:
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
 
 
 def build_report(

@@ -1,0 +1,91 @@
+"""The one atomic-write helper: partial names, sync before rename, nothing left on failure."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from inertia_study.errors import OutputError
+from inertia_study.io.writers import outputs
+from inertia_study.io.writers.outputs import (
+    AtomicOutput,
+    atomic_folder,
+    atomic_path,
+    atomic_stream,
+    current_umask,
+    write_text_atomic,
+)
+
+
+def leftovers(folder):
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith("."))
+
+
+def test_partial_name_is_hidden_unique_and_beside_the_target(tmp_path):
+    first, second = AtomicOutput(tmp_path / "a.mcap"), AtomicOutput(tmp_path / "a.mcap")
+    for output in (first, second):
+        assert output.partial.parent == tmp_path
+        assert output.partial.name.startswith(".a.mcap.") and output.partial.name.endswith(outputs.PARTIAL_SUFFIX)
+    assert first.partial != second.partial
+    first.stream.write(b"one")
+    first.commit()
+    second.abort()
+    assert (tmp_path / "a.mcap").read_bytes() == b"one" and leftovers(tmp_path) == []
+
+
+def test_text_file_gets_the_usual_mode_and_is_synced_before_the_rename(tmp_path, monkeypatch):
+    events = []
+    real_fsync, real_replace = os.fsync, os.replace
+    monkeypatch.setattr(os, "fsync", lambda fd: (events.append("fsync"), real_fsync(fd))[1])
+    monkeypatch.setattr(os, "replace", lambda a, b: (events.append("replace"), real_replace(a, b))[1])
+    path = tmp_path / "out.txt"
+    write_text_atomic(path, "héllo\n")
+    assert path.read_text(encoding="utf-8") == "héllo\n"
+    assert events[:2] == ["fsync", "replace"]
+    assert path.stat().st_mode & 0o777 == 0o666 & ~current_umask()
+    assert leftovers(tmp_path) == []
+
+
+def test_an_error_in_the_block_leaves_nothing_and_keeps_the_old_file(tmp_path):
+    path = tmp_path / "keep.csv"
+    path.write_text("old")
+    with pytest.raises(OutputError, match="keep.csv: disk full"), atomic_stream(path, text=True) as stream:
+        stream.write("new")
+        raise OSError(28, "No space left on device")
+    with pytest.raises(KeyError), atomic_stream(path) as stream:
+        raise KeyError("not an I/O error: passed on as it is")
+    assert path.read_text() == "old" and leftovers(tmp_path) == []
+
+
+def test_missing_folder_is_one_output_error(tmp_path):
+    with pytest.raises(OutputError, match="does not exist"):
+        write_text_atomic(tmp_path / "no" / "x.txt", "x")
+    with pytest.raises(OutputError, match="cannot write"), atomic_path(tmp_path / "no" / "x.so"):
+        pass
+
+
+def test_atomic_path_for_writers_that_want_a_name(tmp_path):
+    target = tmp_path / "lib.so"
+    with atomic_path(target, mode=0o777) as partial:
+        assert partial.is_file() and partial.name.endswith(outputs.PARTIAL_SUFFIX)
+        partial.write_bytes(b"\x7fELF")
+    assert target.read_bytes() == b"\x7fELF" and target.stat().st_mode & 0o777 == 0o777 & ~current_umask()
+    with pytest.raises(RuntimeError), atomic_path(tmp_path / "failed.so") as partial:
+        partial.write_bytes(b"half")
+        raise RuntimeError("compiler failed")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["lib.so"]
+
+
+def test_a_folder_replaces_the_old_one_only_when_complete(tmp_path):
+    target = tmp_path / "report"
+    with atomic_folder(target) as folder:
+        (folder / "a.md").write_text("first")
+    with pytest.raises(OutputError, match="No space left"), atomic_folder(target) as folder:
+        (folder / "a.md").write_text("second")
+        raise OSError(28, "No space left on device")
+    assert (target / "a.md").read_text() == "first"
+    with atomic_folder(target) as folder:
+        (folder / "b.md").write_text("third")
+    assert sorted(p.name for p in target.iterdir()) == ["b.md"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]
