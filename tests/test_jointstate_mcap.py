@@ -12,7 +12,8 @@ from mcap_ros2.writer import Writer
 
 from inertia_study.errors import TrajectoryError
 from inertia_study.io.codecs.jointstate_cdr import encode
-from inertia_study.io.readers.jointstate_mcap import read_recording, write_jointstate_mcap
+from inertia_study.io.readers.jointstate_mcap import read_recording
+from inertia_study.io.writers.jointstate_mcap import write_jointstate_mcap
 from inertia_study.trajectory.recorded import recording_trajectory
 from inertia_study.trajectory.trajectory import make_trajectory
 
@@ -334,6 +335,7 @@ def test_writer_output_reads_back_with_the_ros2_reader(tmp_path):
         stamp = message.header.stamp.sec * 10**9 + message.header.stamp.nanosec
         assert stamp == item.message.log_time == 1_767_225_600 * 10**9 + round(t[k] * 1e9)
     assert not list(tmp_path.glob(".*.tmp"))  # no temporary left behind
+    assert not list(tmp_path.glob(".*.partial"))  # (the partial-name scheme of io/writers/outputs.py)
 
 
 def test_two_layouts_of_the_same_joints_interleave_in_time(tmp_path):

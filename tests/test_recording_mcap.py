@@ -26,7 +26,8 @@ from rerun.chunk import RrdReader
 from inertia_study.analysis.coupling.metrics import normalised_coupling
 from inertia_study.analysis.elements import coupling_pairs, element_names, frame_elements
 from inertia_study.dynamics.inertia import FRAMES, inertia_matrices
-from inertia_study.io.codecs.jointstate_layout import MESSAGE_DEFINITION, joint_state_layout
+from inertia_study.io.codecs.jointstate_cdr import JOINT_STATE_DEFINITION as MESSAGE_DEFINITION
+from inertia_study.io.codecs.jointstate_cdr import joint_state_layout
 from inertia_study.io.readers.robots import load_robot
 from inertia_study.io.writers.foxglove_layout import foxglove_layout, layout_path
 from inertia_study.io.writers.recording_mcap import CHUNK_SECONDS, METADATA_NAME

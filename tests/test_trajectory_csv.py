@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from inertia_study.errors import TrajectoryError
-from inertia_study.io.readers.trajectory_csv import read_csv_trajectory, write_csv_trajectory
+from inertia_study.io.readers.trajectory_csv import read_csv_trajectory
+from inertia_study.io.writers.trajectory_csv import write_csv_trajectory
 from inertia_study.trajectory.trajectory import local_polynomial_derivatives, make_trajectory
 
 JOINTS = ("a", "b")

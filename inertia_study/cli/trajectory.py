@@ -47,6 +47,7 @@ def generate(
     """Run a motion program and write its trajectory (exact velocities and accelerations)."""
     from inertia_study.io.readers.program_yaml import read_program
     from inertia_study.io.readers.robots import load_robot
+    from inertia_study.io.writers.trajectories import write_trajectory
     from inertia_study.trajectory.programs import generate_program
 
     if output.suffix.lower() not in OUTPUT_SUFFIXES:
@@ -63,29 +64,6 @@ def generate(
     print(table(["move", "type", "start [s]", "duration [s]", "speed set by"], rows))
     print(f"\nwrote {output}: {motion.samples} samples, {motion.duration:.6g} s, period {motion.period * 1e3:.4g} ms, "
           f"robot {model.name}")
-
-
-def write_trajectory(path: Path, trajectory, *, topic: str, robot: str) -> None:
-    """Write a CSV or MCAP file atomically (a temporary file renamed at the end).
-
-    An MCAP file names ``robot`` in its metadata, so reading it back needs no ``--robot``.
-    """
-    import os
-
-    from inertia_study.io.readers.trajectory_csv import write_csv_trajectory
-
-    if path.suffix.lower() == ".mcap":
-        from inertia_study.io.readers.jointstate_mcap import write_jointstate_mcap
-
-        write_jointstate_mcap(path, trajectory, topic=topic, robot=robot)
-        return
-    temporary = path.with_name(f".{path.name}.tmp")
-    try:
-        write_csv_trajectory(temporary, trajectory)
-        os.replace(temporary, path)
-    except OSError as err:
-        temporary.unlink(missing_ok=True)
-        raise OutputError(f"{path}: cannot write: {err.strerror or err}") from err
 
 
 @trajectory_app.command()

@@ -1,7 +1,8 @@
-"""``sensor_msgs/msg/JointState`` in ROS 2 CDR, encoded and decoded with numpy.
+"""``sensor_msgs/msg/JointState`` in ROS 2 CDR, encoded and decoded with numpy: the one codec.
 
-A JointState payload (little-endian CDR, the 4-byte encapsulation header ``00 01 00 00``,
-alignment counted from the end of that header) is::
+A JointState payload (little-endian CDR, XCDR1 as ROS 2 writes it: the 4-byte encapsulation
+header :data:`CDR_LE`, then each primitive aligned to its own size counted from the end of
+that header) is::
 
     int32 sec, uint32 nanosec          header.stamp
     string frame_id                    header.frame_id (uint32 length with NUL, bytes, NUL)
@@ -14,6 +15,11 @@ Once the names (and frame id) of a message are known, every other message with t
 bytes there has the same layout, so a batch of them decodes with fixed offsets: a gather of
 bytes and a ``view`` as numbers, vectorised over messages. :func:`parse_layout` reads one
 payload in Python; :func:`decode` then reads all messages sharing its layout.
+
+Writing is the same in reverse: :func:`joint_state_layout` encodes one message with zero
+values and says where the stamp and the arrays are, and whole chunks of messages are filled
+at those offsets: :func:`encode` (one row of bytes per message) or the MCAP record rows of
+:mod:`inertia_study.io.codecs.mcap_records`.
 """
 
 from __future__ import annotations
@@ -26,7 +32,9 @@ import numpy as np
 from inertia_study.errors import TrajectoryError
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
-CDR_LE = b"\x00\x01\x00\x00"
+CDR_LE = b"\x00\x01\x00\x00"  # the encapsulation header: plain CDR, little-endian
+ARRAYS = ("position", "velocity", "effort")
+NS = 1_000_000_000
 SEPARATOR = "=" * 80
 JOINT_STATE_DEFINITION = "\n".join([
     "# The state of a set of torque controlled joints (ROS 2 sensor_msgs/msg/JointState).",
@@ -196,17 +204,81 @@ def decode(buffer: np.ndarray, offsets: np.ndarray, layout: Layout) -> tuple[np.
     nanosec = gather(buffer, offsets, 8, 1, "<u4")[:, 0].astype(np.int64)
     position = gather(buffer, offsets, layout.position, k, "<f8")
     velocity = gather(buffer, offsets, layout.velocity, k, "<f8") if layout.has_velocity else None
-    return sec * 1_000_000_000 + nanosec, position, velocity
+    return sec * NS + nanosec, position, velocity
 
 
-def _pad(row: bytearray, size: int) -> None:
-    row.extend(bytes((-(len(row) - 4)) % size))
+@dataclass(frozen=True)
+class JointStateLayout:
+    """One encoded message (values zero) and where its variable parts are, for writing.
+
+    Attributes:
+        template: the payload bytes (encapsulation header included), values zero.
+        sec, nanosec: byte offsets of the header stamp fields.
+        arrays: byte offset of the first float64 of each non-empty array, by field name.
+        lengths: number of values of each array, by field name.
+
+    """
+
+    template: bytes
+    sec: int
+    nanosec: int
+    arrays: dict[str, int]
+    lengths: dict[str, int]
 
 
-def _put_string(row: bytearray, text: str) -> None:
-    raw = text.encode("utf-8") + b"\x00"
-    _pad(row, 4)
-    row.extend(struct.pack("<I", len(raw)) + raw)
+class _CdrWriter:
+    """Minimal little-endian CDR writer that remembers offsets."""
+
+    def __init__(self) -> None:
+        self.data = bytearray(CDR_LE)
+
+    def align(self, size: int) -> None:
+        self.data += bytes(_align(len(self.data), size) - len(self.data))
+
+    def uint32(self, value: int) -> int:
+        self.align(4)
+        at = len(self.data)
+        self.data += struct.pack("<I", value)
+        return at
+
+    def string(self, value: str) -> None:
+        raw = value.encode("utf-8") + b"\x00"
+        self.uint32(len(raw))
+        self.data += raw
+
+    def float64s(self, count: int) -> int:
+        if count:
+            self.align(8)
+        at = len(self.data)
+        self.data += bytes(8 * count)
+        return at
+
+
+def joint_state_layout(names: list[str], lengths: dict[str, int], *, frame_id: str = "") -> JointStateLayout:
+    """The layout of a JointState with ``names`` and ``lengths[field]`` values per array.
+
+    Args:
+        names: the ``name`` list, fixed for every message.
+        lengths: values in ``position``, ``velocity`` and ``effort`` (missing means 0).
+        frame_id: the header's frame id.
+
+    """
+    writer = _CdrWriter()
+    sec = writer.uint32(0)
+    nanosec = writer.uint32(0)
+    writer.string(frame_id)
+    writer.uint32(len(names))
+    for name in names:
+        writer.string(name)
+    arrays: dict[str, int] = {}
+    for name in ARRAYS:
+        count = lengths.get(name, 0)
+        writer.uint32(count)
+        at = writer.float64s(count)
+        if count:
+            arrays[name] = at
+    return JointStateLayout(template=bytes(writer.data), sec=sec, nanosec=nanosec, arrays=arrays,
+                            lengths={name: lengths.get(name, 0) for name in ARRAYS})
 
 
 def encode(
@@ -221,25 +293,13 @@ def encode(
 
     Header stamps ``stamps`` [ns] ``(T,)``, positions and velocities ``(T, n)``, no efforts.
     """
-    row = bytearray(CDR_LE + bytes(8))  # the stamp is filled per message
-    _put_string(row, frame_id)
-    _pad(row, 4)
-    row.extend(struct.pack("<I", len(names)))
-    for name in names:
-        _put_string(row, name)
-    arrays = []
-    for values in (position, velocity, None):  # effort stays empty
-        count = 0 if values is None else values.shape[1]
-        _pad(row, 4)
-        row.extend(struct.pack("<I", count))
-        if count:
-            _pad(row, 8)
-            arrays.append((len(row), values))
-            row.extend(bytes(8 * count))
-    out = np.tile(np.frombuffer(bytes(row), np.uint8), (len(stamps), 1))
-    sec, nanosec = np.divmod(np.asarray(stamps, np.int64), 1_000_000_000)
-    out[:, 4:8] = sec.astype("<i4")[:, None].view(np.uint8)
-    out[:, 8:12] = nanosec.astype("<u4")[:, None].view(np.uint8)
-    for at, values in arrays:
-        out[:, at:at + 8 * values.shape[1]] = np.ascontiguousarray(values, "<f8").view(np.uint8)
+    values = {"position": position, "velocity": velocity}
+    layout = joint_state_layout(list(names), {k: 0 if v is None else v.shape[1] for k, v in values.items()},
+                                frame_id=frame_id)
+    out = np.tile(np.frombuffer(layout.template, np.uint8), (len(stamps), 1))
+    sec, nanosec = np.divmod(np.asarray(stamps, np.int64), NS)
+    out[:, layout.sec:layout.sec + 4] = sec.astype("<i4")[:, None].view(np.uint8)
+    out[:, layout.nanosec:layout.nanosec + 4] = nanosec.astype("<u4")[:, None].view(np.uint8)
+    for name, at in layout.arrays.items():
+        out[:, at:at + 8 * layout.lengths[name]] = np.ascontiguousarray(values[name], "<f8").view(np.uint8)
     return out

@@ -2,10 +2,11 @@
 
 The stock ``mcap.writer.Writer`` packs every message with ``struct`` (16-21 us each here);
 a 1 h, 1 kHz study has tens of millions. This writer takes a chunk's message records
-already laid out (a contiguous byte buffer, see :data:`MESSAGE_HEADER`) with the byte
-offset of each message per channel, and writes the Chunk record and its MessageIndex
-records itself. Everything else (header, schemas, channels, metadata, attachments, the
-summary section and footer) goes through ``mcap.records``, the library's record layer.
+already laid out (a contiguous byte buffer, see
+:func:`inertia_study.io.codecs.mcap_records.sample_records`) with the byte offset of each
+message per channel. The records are framed by :mod:`inertia_study.io.codecs.mcap_records`
+(the chunk, its message indexes, the summary section); header, schemas, channels, metadata
+and attachments are mcap's own record classes (``mcap.records``).
 
 Layout of the file: magic, Header, Schemas and Channels (in the data section, outside the
 chunks, so every complete chunk is decodable when a run is killed), Metadata, Attachments,
@@ -19,9 +20,7 @@ builds the next chunk; each chunk is flushed to the operating system once writte
 
 from __future__ import annotations
 
-import struct
 import threading
-import zlib
 from collections import deque
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -29,41 +28,31 @@ from typing import IO, Any
 
 import numpy as np
 import zstandard
-from mcap.data_stream import RecordBuilder
-from mcap.opcode import Opcode
 from mcap.records import (
     Attachment,
     AttachmentIndex,
     Channel,
     ChunkIndex,
-    DataEnd,
-    Footer,
     Header,
     McapRecord,
     Metadata,
     MetadataIndex,
     Schema,
     Statistics,
-    SummaryOffset,
 )
 
-MAGIC = b"\x89MCAP0\r\n"
-MESSAGE_HEADER = 31  # opcode u8, length u64, channel_id u16, sequence u32, log_time u64, publish_time u64
+from inertia_study.io.codecs.mcap_records import (
+    MAGIC,
+    chunk_header,
+    message_index_records,
+    record_bytes,
+    require_tested_mcap,
+    summary_section,
+)
+
 ZSTD_LEVEL = -3
 MAX_PENDING = 4  # chunks queued for the writer before add_chunk waits
 COMPRESSION_THREADS = 2
-
-
-def message_header_dtype(offset: int) -> dict[str, tuple[str, int]]:
-    """Numpy fields of a Message record header that starts at byte ``offset`` of a row."""
-    return {
-        "opcode": ("u1", offset),
-        "length": ("<u8", offset + 1),
-        "channel_id": ("<u2", offset + 9),
-        "sequence": ("<u4", offset + 11),
-        "log_time": ("<u8", offset + 15),
-        "publish_time": ("<u8", offset + 23),
-    }
 
 
 class BulkMcapWriter:
@@ -80,6 +69,7 @@ class BulkMcapWriter:
     """
 
     def __init__(self, stream: IO[bytes], *, level: int = ZSTD_LEVEL) -> None:
+        require_tested_mcap()
         self._stream = stream
         self._position = 0
         self._level = level
@@ -126,9 +116,7 @@ class BulkMcapWriter:
         self._position += len(data)
 
     def _write_record(self, record: McapRecord) -> tuple[int, int]:
-        builder = RecordBuilder()
-        record.write(builder)
-        data = builder.end()
+        data = record_bytes(record)
         offset = self._position
         self._write(data)
         return offset, len(data)
@@ -219,23 +207,15 @@ class BulkMcapWriter:
                      start: int, end: int) -> None:
         compressed = compressing.result()
         chunk_start = self._position
-        head = struct.pack("<BQQQQI", Opcode.CHUNK, 8 + 8 + 8 + 4 + 4 + 4 + 8 + len(compressed), start, end, size, 0)
-        self._write(head + struct.pack("<I", 4) + b"zstd" + struct.pack("<Q", len(compressed)))
+        self._write(chunk_header(len(compressed), compression="zstd", start=start, end=end, uncompressed_size=size))
         self._write(compressed)
         chunk_length = self._position - chunk_start
-        index_start = self._position
-        index_offsets = {}
-        pairs = np.empty((len(log_times), 2), dtype="<u8")
-        pairs[:, 0] = log_times
-        for channel_id, where in offsets.items():
-            index_offsets[channel_id] = self._position
-            pairs[:, 1] = where
-            self._write(struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + pairs.nbytes, channel_id, pairs.nbytes))
-            self._write(pairs.tobytes())
+        indexes, index_offsets = message_index_records(log_times, offsets, self._position)
+        self._write(indexes)
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=start, message_end_time=end, chunk_start_offset=chunk_start,
             chunk_length=chunk_length, message_index_offsets=index_offsets,
-            message_index_length=self._position - index_start, compression="zstd",
+            message_index_length=len(indexes), compression="zstd",
             compressed_size=len(compressed), uncompressed_size=size,
         ))
         self._stream.flush()
@@ -248,34 +228,9 @@ class BulkMcapWriter:
         self._compression.shutdown(wait=True)
 
     def _write_summary(self) -> None:
-        self._write_record(DataEnd(data_section_crc=0))
-        summary_start = self._position
-        builder = RecordBuilder()
-        groups = [
-            (Opcode.SCHEMA, self._schemas),
-            (Opcode.CHANNEL, self._channels),
-            (Opcode.STATISTICS, [self._statistics]),
-            (Opcode.CHUNK_INDEX, self._chunk_indexes),
-            (Opcode.ATTACHMENT_INDEX, self._attachment_indexes),
-            (Opcode.METADATA_INDEX, self._metadata_indexes),
-        ]
-        offsets = []
-        for opcode, records in groups:
-            if not records:
-                continue
-            group_start = builder.count
-            for record in records:
-                record.write(builder)
-            offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + group_start,
-                                         group_length=builder.count - group_start))
-        summary_offset_start = summary_start + builder.count
-        for offset in offsets:
-            offset.write(builder)
-        summary = builder.end()
-        crc = zlib.crc32(summary)
-        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc)
-        self._write(summary)
-        self._write_record(Footer(summary_start=summary_start, summary_offset_start=summary_offset_start,
-                                  summary_crc=crc))
-        self._write(MAGIC)
+        self._write(summary_section(
+            self._position, schemas=self._schemas, channels=self._channels, statistics=self._statistics,
+            chunk_indexes=self._chunk_indexes, attachment_indexes=self._attachment_indexes,
+            metadata_indexes=self._metadata_indexes,
+        ))
         self._stream.flush()

@@ -1,30 +1,113 @@
-"""A sample's MCAP Message records as one numpy record, so a whole chunk is encoded at once.
+"""MCAP at the record level: the one module that reads and writes records without mcap's Writer or reader.
 
-Every topic's message has a fixed size (fixed names, fixed array lengths), so the records of
-one trajectory sample (one Message per topic, back to back) form a numpy structured dtype
-with a field for each value that changes: ``"<topic number>.<field>"`` for ``sequence``,
-``log_time``, ``publish_time``, the header stamp ``sec``/``nanosec`` and the JointState
-arrays ``position``/``velocity``. Everything else (opcode, record length, channel id, names,
-array lengths, padding) is constant and filled once from a template row.
+mcap's public API (``mcap.writer.Writer``, ``mcap.reader``, ``mcap.stream_reader``) handles
+one message at a time in Python: 16-21 us per message written, and every message-index entry
+parsed when a file is read linearly. An hour of 1 kHz data has millions of messages, so the
+hot paths work on whole chunks with numpy, here:
+
+* writing: :func:`sample_records` lays out the Message records of one trajectory sample as
+  a numpy record (every constant byte in a template row), :func:`chunk_header` and
+  :func:`message_index_records` frame a chunk of them, :func:`summary_section` writes DataEnd,
+  the summary and the footer (:class:`inertia_study.io.codecs.mcap_bulk.BulkMcapWriter` drives them);
+* reading: :func:`read_linear` walks the top-level records of a file without parsing
+  message indexes, decompresses each chunk once and hands runs of message records to a
+  :class:`RecordSink` as byte offsets.
+
+Everything else goes through mcap's public record classes (``mcap.records``, ``Opcode``,
+``MCAP0_MAGIC``, ``ReadDataStream``, ``RecordBuilder``). The byte layouts here follow the
+MCAP specification and equal what mcap 1.6 writes: :func:`require_tested_mcap` refuses
+another mcap version, and tests/test_mcap_records.py compares every record written here with
+mcap's own encoding, so a change in mcap fails loudly.
 """
 
 from __future__ import annotations
 
+import io
+import re
+import struct
+import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import BinaryIO, Protocol
 
 import numpy as np
+from mcap.data_stream import ReadDataStream, RecordBuilder
+from mcap.exceptions import McapError
+from mcap.opcode import Opcode
+from mcap.records import (
+    AttachmentIndex,
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    McapRecord,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+from mcap.writer import MCAP0_MAGIC
 
-from inertia_study.io.codecs.jointstate_layout import JointStateLayout
-from inertia_study.io.codecs.mcap_bulk import MESSAGE_HEADER, message_header_dtype
-from inertia_study.io.writers.recording_topics import Topic
+from inertia_study.errors import InertiaStudyError, TrajectoryError
+from inertia_study.io.codecs.jointstate_cdr import JointStateLayout, gather
 
+TESTED_MCAP = (1, 6)  # the mcap release whose record encoding tests/test_mcap_records.py checks
+MAGIC = MCAP0_MAGIC
+RECORD_HEADER = 9  # opcode u8, length u64
+MESSAGE_HEADER = 31  # record header, channel_id u16, sequence u32, log_time u64, publish_time u64
+METADATA_NAME = "inertia_study"  # the metadata record this tool writes (trajectories and recordings)
 CONSTANT_FIELDS = ("opcode", "length", "channel_id")
+
+
+class McapVersionError(InertiaStudyError, ImportError):
+    """The installed mcap is not the release whose record layout this module was checked against."""
+
+
+def require_tested_mcap() -> None:
+    """Raise :class:`McapVersionError` unless mcap's version is :data:`TESTED_MCAP` (any patch)."""
+    import mcap
+
+    version = getattr(mcap, "__version__", "unknown")
+    found = re.match(r"(\d+)\.(\d+)", version)
+    if found is None or (int(found[1]), int(found[2])) != TESTED_MCAP:
+        tested = ".".join(map(str, TESTED_MCAP))
+        raise McapVersionError(
+            f"mcap {version} is installed, but inertia-study writes and reads MCAP records directly "
+            f"as mcap {tested} does: install mcap=={tested}.* (or check tests/test_mcap_records.py "
+            f"with {version} and update TESTED_MCAP in inertia_study/io/codecs/mcap_records.py)"
+        )
+
+
+# -- writing -------------------------------------------------------------------------------
+
+
+def message_header_dtype(offset: int) -> dict[str, tuple[str, int]]:
+    """Numpy fields of a Message record header that starts at byte ``offset`` of a row."""
+    return {
+        "opcode": ("u1", offset),
+        "length": ("<u8", offset + 1),
+        "channel_id": ("<u2", offset + 9),
+        "sequence": ("<u4", offset + 11),
+        "log_time": ("<u8", offset + 15),
+        "publish_time": ("<u8", offset + 23),
+    }
+
+
+def message_field(buffer: np.ndarray, starts: np.ndarray, name: str) -> np.ndarray:
+    """The header field ``name`` of the Message records at byte offsets ``starts`` of ``buffer``: ``(m,)``."""
+    dtype, offset = message_header_dtype(0)[name]
+    return gather(buffer, starts, offset, 1, dtype)[:, 0]
 
 
 @dataclass(frozen=True)
 class SampleRecords:
-    """The records of one sample.
+    """The Message records of one sample (one JointState per topic, back to back) as a numpy record.
+
+    Fields that change are named ``"<topic number>.<field>"``: ``sequence``, ``log_time``,
+    ``publish_time``, the header stamp ``sec``/``nanosec`` and the arrays
+    ``position``/``velocity``; everything else (opcode, record length, channel id, names,
+    array lengths, padding) is constant and filled once from :attr:`template`.
 
     Attributes:
         dtype: the numpy record of one sample (``itemsize`` bytes).
@@ -47,7 +130,7 @@ class SampleRecords:
 
 def layout_fields(layout: JointStateLayout, at: int) -> dict[str, tuple]:
     """Numpy fields of one Message record starting at byte ``at``: header, stamp, arrays."""
-    fields = message_header_dtype(at)
+    fields: dict[str, tuple] = dict(message_header_dtype(at))
     payload = at + MESSAGE_HEADER
     fields["sec"] = ("<i4", payload + layout.sec)
     fields["nanosec"] = ("<u4", payload + layout.nanosec)
@@ -56,9 +139,8 @@ def layout_fields(layout: JointStateLayout, at: int) -> dict[str, tuple]:
     return fields
 
 
-def sample_records(topics: Sequence[Topic], channel_ids: Sequence[int], *, named: bool) -> SampleRecords:
-    """The records of one sample; ``named`` picks each topic's layout with its names."""
-    layouts = [topic.named if named else topic.unnamed for topic in topics]
+def sample_records(layouts: Sequence[JointStateLayout], channel_ids: Sequence[int]) -> SampleRecords:
+    """The records of one sample: a message of ``layouts[k]`` on channel ``channel_ids[k]`` each."""
     names, formats, offsets, starts = [], [], [], []
     at = 0
     for number, layout in enumerate(layouts):
@@ -73,8 +155,8 @@ def sample_records(topics: Sequence[Topic], channel_ids: Sequence[int], *, named
     raw = template.view(np.uint8)
     for number, (layout, start, channel_id) in enumerate(zip(layouts, starts, channel_ids, strict=True)):
         raw[start + MESSAGE_HEADER: start + MESSAGE_HEADER + len(layout.template)] = np.frombuffer(layout.template, np.uint8)
-        template[f"{number}.opcode"] = 0x05
-        template[f"{number}.length"] = MESSAGE_HEADER - 9 + len(layout.template)
+        template[f"{number}.opcode"] = Opcode.MESSAGE
+        template[f"{number}.length"] = MESSAGE_HEADER - RECORD_HEADER + len(layout.template)
         template[f"{number}.channel_id"] = channel_id
     variable = [name for name in names if name.split(".", 1)[1] not in CONSTANT_FIELDS]
     return SampleRecords(dtype=dtype, starts=starts, template=template, variable=variable)
@@ -88,8 +170,273 @@ def filled(records: SampleRecords, count: int) -> np.ndarray:
 
 
 def first_record(named: SampleRecords, row: np.ndarray) -> np.ndarray:
-    """The named records of the sample ``row`` (a one-element array of the unnamed dtype)."""
+    """The ``named`` records of the sample ``row`` (a one-element array of another layout's dtype)."""
     first = filled(named, 1)
     for name in named.variable:
         first[name] = row[name]
     return first
+
+
+def record_bytes(record: McapRecord) -> bytes:
+    """One record as mcap encodes it."""
+    builder = RecordBuilder()
+    record.write(builder)
+    return builder.end()
+
+
+def chunk_header(compressed_size: int, *, compression: str, start: int, end: int, uncompressed_size: int) -> bytes:
+    """The bytes of a Chunk record before its ``compressed_size`` bytes of data (uncompressed CRC 0: "not computed").
+
+    The data is written after it as it is, not copied into the record.
+    """
+    name = compression.encode()
+    body = 8 + 8 + 8 + 4 + 4 + len(name) + 8 + compressed_size
+    head = struct.pack("<BQQQQII", Opcode.CHUNK, body, start, end, uncompressed_size, 0, len(name))
+    return head + name + struct.pack("<Q", compressed_size)
+
+
+def message_index_records(log_times: np.ndarray, offsets: dict[int, np.ndarray], position: int) -> tuple[bytes, dict[int, int]]:
+    """The MessageIndex records of a chunk written at file offset ``position``.
+
+    Args:
+        log_times: ``log_time`` of each indexed message ``(k,)`` [ns], shared by the channels.
+        offsets: per channel id, the byte offset of each of its messages in the chunk's records ``(k,)``.
+        position: where the records start in the file.
+
+    Returns:
+        the bytes, and the file offset of each channel's record.
+
+    """
+    parts, where = [], {}
+    pairs = np.empty((len(log_times), 2), dtype="<u8")
+    pairs[:, 0] = log_times
+    for channel_id, at in offsets.items():
+        where[channel_id] = position + sum(len(p) for p in parts)
+        pairs[:, 1] = at
+        parts.append(struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + pairs.nbytes, channel_id, pairs.nbytes)
+                     + pairs.tobytes())
+    return b"".join(parts), where
+
+
+def summary_section(
+    position: int,
+    *,
+    schemas: Sequence[Schema],
+    channels: Sequence[Channel],
+    statistics: Statistics,
+    chunk_indexes: Sequence[ChunkIndex],
+    attachment_indexes: Sequence[AttachmentIndex],
+    metadata_indexes: Sequence[MetadataIndex],
+) -> bytes:
+    """DataEnd, the summary section (one group per record type, with its SummaryOffset), Footer, magic.
+
+    ``position`` is the file offset of the DataEnd record. The summary CRC covers the
+    summary and the footer's start as the specification says; the data section CRC is 0.
+    """
+    data_end = record_bytes(DataEnd(data_section_crc=0))
+    summary_start = position + len(data_end)
+    groups = [(Opcode.SCHEMA, schemas), (Opcode.CHANNEL, channels), (Opcode.STATISTICS, [statistics]),
+              (Opcode.CHUNK_INDEX, chunk_indexes), (Opcode.ATTACHMENT_INDEX, attachment_indexes),
+              (Opcode.METADATA_INDEX, metadata_indexes)]
+    summary = RecordBuilder()
+    offsets = []
+    for opcode, records in groups:
+        if records:
+            group_start = summary.count
+            for record in records:
+                record.write(summary)
+            offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + group_start,
+                                         group_length=summary.count - group_start))
+    summary_offset_start = summary_start + summary.count
+    for offset in offsets:
+        offset.write(summary)
+    data = summary.end()
+    crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, summary_offset_start), zlib.crc32(data))
+    footer = Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc)
+    return data_end + data + record_bytes(footer) + MAGIC
+
+
+# -- reading -------------------------------------------------------------------------------
+
+
+class RecordSink(Protocol):
+    """What :func:`read_linear` hands the records to."""
+
+    def schema(self, record: Schema) -> None:
+        """A Schema record."""
+
+    def channel(self, record: Channel) -> None:
+        """A Channel record."""
+
+    def messages(self, buffer: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> None:
+        """Message records at byte offsets ``starts`` of ``buffer``, record lengths ``lengths``."""
+
+
+@dataclass
+class LinearRead:
+    """How far :func:`read_linear` got.
+
+    Attributes:
+        chunks: complete chunks read.
+        good: end of the last complete record [bytes from the start of the file].
+        data_end: a DataEnd record was read (every message is in what was read).
+        footer: the Footer was read (the file is complete).
+
+    """
+
+    chunks: int = 0
+    good: int = len(MAGIC)
+    data_end: bool = False
+    footer: bool = False
+
+
+class IncompleteChunk(Exception):
+    """A chunk whose data does not decompress to its declared size (a cut-short file)."""
+
+
+UNREADABLE = (McapError, IncompleteChunk, struct.error, UnicodeDecodeError, ValueError)
+_PARSED = (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.CHUNK, Opcode.MESSAGE, Opcode.DATA_END, Opcode.FOOTER)
+_BATCH = 65536  # unchunked files: message records handed over per batch
+
+
+def read_linear(handle: BinaryIO, size: int, sink: RecordSink) -> LinearRead:
+    """Hand every complete record of an MCAP file (``size`` bytes, positioned after the magic) to ``sink``.
+
+    Message indexes and records a linear reader needs not are skipped unread. A record cut
+    short or unreadable ends the walk: what was complete before it has been handed over.
+
+    Raises:
+        TrajectoryError: a chunk compressed with an unsupported algorithm.
+
+    """
+    require_tested_mcap()
+    done = LinearRead()
+    pending: list[bytes] = []
+    while not done.footer:
+        head = handle.read(RECORD_HEADER)
+        if len(head) < RECORD_HEADER:
+            break
+        opcode, length = struct.unpack("<BQ", head)
+        end = done.good + RECORD_HEADER + length
+        if end > size:
+            break  # cut short
+        if opcode not in _PARSED:
+            handle.seek(length, io.SEEK_CUR)
+            done.good = end
+            continue
+        body = handle.read(length)
+        try:
+            record = _parse(opcode, body)
+            if opcode == Opcode.CHUNK:
+                walk_chunk(record, sink)
+                done.chunks += 1
+        except TrajectoryError:
+            raise
+        except UNREADABLE:
+            break  # cut short (or corrupt) from ``done.good`` on: keep what was complete
+        if opcode == Opcode.MESSAGE:
+            pending.append(head + body)
+            if len(pending) >= _BATCH:
+                _hand_over(pending, sink)
+        elif opcode == Opcode.SCHEMA:
+            sink.schema(record)
+        elif opcode == Opcode.CHANNEL:
+            sink.channel(record)
+        done.data_end |= opcode == Opcode.DATA_END
+        done.footer |= opcode == Opcode.FOOTER
+        done.good = end
+    _hand_over(pending, sink)
+    return done
+
+
+def _parse(opcode: int, body: bytes):
+    """The record of ``body`` (a chunk: its decompressed records as bytes); None for others."""
+    stream = ReadDataStream(io.BytesIO(body))
+    if opcode == Opcode.CHUNK:
+        return decompress(Chunk.read(stream))
+    if opcode == Opcode.SCHEMA:
+        return Schema.read(stream)
+    if opcode == Opcode.CHANNEL:
+        return Channel.read(stream)
+    return None
+
+
+def _hand_over(pending: list[bytes], sink: RecordSink) -> None:
+    """Hand top-level (unchunked) message records collected in ``pending`` to ``sink``."""
+    if not pending:
+        return
+    lengths = np.array([len(record) - RECORD_HEADER for record in pending])
+    starts = np.concatenate([[0], np.cumsum(lengths + RECORD_HEADER)[:-1]])
+    sink.messages(np.frombuffer(b"".join(pending), np.uint8), starts, lengths)
+    pending.clear()
+
+
+def decompress(chunk: Chunk) -> np.ndarray:
+    """The records of a chunk as a byte array.
+
+    Raises:
+        IncompleteChunk: the data is cut short or corrupt.
+        TrajectoryError: an unsupported compression.
+
+    """
+    try:
+        if chunk.compression == "zstd":
+            import zstandard
+
+            data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+        elif chunk.compression == "lz4":
+            import lz4.frame
+
+            data = lz4.frame.decompress(chunk.data)
+        elif chunk.compression == "":
+            data = chunk.data
+        else:
+            raise TrajectoryError(f"unsupported chunk compression {chunk.compression!r}")
+    except TrajectoryError:
+        raise
+    except Exception as err:  # zstandard.ZstdError, lz4's RuntimeError
+        raise IncompleteChunk(str(err)) from err
+    if len(data) != chunk.uncompressed_size:
+        raise IncompleteChunk(f"{len(data)} bytes instead of {chunk.uncompressed_size}")
+    return np.frombuffer(data, np.uint8)
+
+
+def walk_chunk(buffer: np.ndarray, sink: RecordSink) -> None:
+    """Walk the records of a decompressed chunk.
+
+    Message records go to the sink in vectorised batches (runs of equal-size records are
+    found with one gather); schema and channel records are parsed by mcap.
+    """
+    size, position = len(buffer), 0
+    starts, lengths = [], []
+    while position + RECORD_HEADER <= size:
+        opcode = int(buffer[position])
+        length = int(buffer[position + 1:position + RECORD_HEADER].view("<u8")[0])
+        record = RECORD_HEADER + length
+        if opcode == Opcode.MESSAGE:
+            run = _run_length(buffer, position, length, size)
+            starts.append(position + record * np.arange(run))
+            lengths.append(np.full(run, length))
+            position += run * record
+            continue
+        if opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+            parsed = _parse(opcode, buffer[position + RECORD_HEADER:position + record].tobytes())
+            (sink.schema if opcode == Opcode.SCHEMA else sink.channel)(parsed)
+        position += record
+    if starts:
+        sink.messages(buffer, np.concatenate(starts), np.concatenate(lengths))
+
+
+def _run_length(buffer: np.ndarray, position: int, length: int, size: int) -> int:
+    """How many message records of ``length`` follow each other from ``position``."""
+    record = RECORD_HEADER + length
+    run, batch = 1, 16
+    while True:
+        candidates = position + record * np.arange(run, min(run + batch, (size - position) // record))
+        if not candidates.size:
+            return run
+        same = (buffer[candidates] == Opcode.MESSAGE) & (message_field(buffer, candidates, "length") == length)
+        if not same.all():
+            return run + int(np.argmin(same))
+        run += len(candidates)
+        batch *= 4

@@ -2,7 +2,7 @@
 
 Optional columns ``<joint>.qd`` and ``<joint>.qdd`` carry velocities and accelerations; when
 absent they are estimated (:func:`inertia_study.trajectory.trajectory.local_polynomial_derivatives`).
-Lines starting with ``#`` are comments.
+Lines starting with ``#`` are comments. Writing them is :mod:`inertia_study.io.writers.trajectory_csv`.
 """
 
 from __future__ import annotations
@@ -94,10 +94,3 @@ def read_csv_trajectory(path: Path, joint_names: tuple[str, ...], *, half_width:
 
     return make_trajectory(t, q, joint_names, qd=optional("qd"), qdd=optional("qdd"), source=str(path), half_width=half_width)
 
-
-def write_csv_trajectory(path: Path, trajectory: Trajectory) -> None:
-    """Write ``t``, positions, ``.qd`` and ``.qdd`` columns with full precision."""
-    names = trajectory.joint_names
-    header = ["t", *names, *(f"{j}.qd" for j in names), *(f"{j}.qdd" for j in names)]
-    table = np.column_stack([trajectory.t, trajectory.q, trajectory.qd, trajectory.qdd])
-    np.savetxt(path, table, delimiter=",", header=",".join(header), comments="", fmt="%.17g")

@@ -120,6 +120,13 @@ class AtomicOutput:
             raise write_error(self.path, err) from err
         self.stream = os.fdopen(handle, "wb")
 
+    def flush(self) -> None:
+        """Hand what is written to the operating system (errors as :class:`OutputError`)."""
+        try:
+            self.stream.flush()
+        except OSError as err:
+            raise write_error(self.path, err) from err
+
     def commit(self) -> None:
         """Flush to disk, close and rename to the final name."""
         try:

@@ -19,10 +19,9 @@ from inertia_study import __version__
 from inertia_study.analysis.elements import coupling, frame_elements
 from inertia_study.dynamics.inertia import FRAMES, frame_scale
 from inertia_study.errors import OutputError
-from inertia_study.io.codecs.jointstate_layout import MESSAGE_DEFINITION, SCHEMA_NAME
+from inertia_study.io.codecs.jointstate_cdr import JOINT_STATE, JOINT_STATE_DEFINITION
 from inertia_study.io.codecs.mcap_bulk import ZSTD_LEVEL, BulkMcapWriter
-from inertia_study.io.codecs.mcap_records import filled, first_record, sample_records
-from inertia_study.io.readers.jointstate_mcap import METADATA_NAME
+from inertia_study.io.codecs.mcap_records import METADATA_NAME, filled, first_record, sample_records
 from inertia_study.io.writers.outputs import AtomicOutput, write_error
 from inertia_study.io.writers.recording_topics import recording_topics
 from inertia_study.model.robot import Robot
@@ -91,7 +90,11 @@ class McapRecording:
         self._flat = flat_elements(robot)
         self._last_ns = -1
         self._output = AtomicOutput(self.path)
-        self._writer = BulkMcapWriter(self._output.stream, level=level)
+        try:
+            self._writer = BulkMcapWriter(self._output.stream, level=level)
+        except BaseException:
+            self._output.abort()
+            raise
         try:
             self._channels = self._start({**metadata, "time_offset_s": repr(self.time_offset)}, attachments)
         except OSError as err:
@@ -100,8 +103,8 @@ class McapRecording:
         except BaseException:
             self.abort()
             raise
-        self._records = sample_records(self.topics, self._channels, named=False)
-        self._named = sample_records(self.topics, self._channels, named=True)
+        self._records = sample_records([topic.unnamed for topic in self.topics], self._channels)
+        self._named = sample_records([topic.named for topic in self.topics], self._channels)
         capacity = min(chunk_size, trajectory.samples)
         self._buffers = [filled(self._records, capacity) for _ in range(2)]  # filled in turns
         self._futures: list[list] = [[], []]
@@ -111,7 +114,7 @@ class McapRecording:
     def _start(self, metadata: dict[str, str], attachments: Sequence[tuple[str, str, bytes]]) -> list[int]:
         writer = self._writer
         writer.start(profile=PROFILE, library=f"inertia-study {__version__}")
-        schema = writer.register_schema(SCHEMA_NAME, "ros2msg", MESSAGE_DEFINITION.encode())
+        schema = writer.register_schema(JOINT_STATE, "ros2msg", JOINT_STATE_DEFINITION.encode())
         channels = [writer.register_channel(topic.topic, "cdr", schema, topic.channel_metadata()) for topic in self.topics]
         writer.add_metadata(METADATA_NAME, {str(k): str(v) for k, v in metadata.items()})
         for name, media_type, data in attachments:
@@ -182,9 +185,9 @@ class McapRecording:
         """Write the summary and footer (the file keeps its partial name until :meth:`commit`)."""
         try:
             self._writer.finish()
-            self._output.stream.flush()
         except OSError as err:
             raise write_error(self.path, err) from err
+        self._output.flush()
 
     def commit(self) -> None:
         """Give the finished file its final name."""

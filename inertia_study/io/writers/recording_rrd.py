@@ -237,10 +237,7 @@ class RrdRecording:
             self._pump.join()
         if self._pump.error is not None:
             raise write_error(self.path, self._pump.error)
-        try:
-            self._output.stream.flush()
-        except OSError as err:
-            raise write_error(self.path, err) from err
+        self._output.flush()
 
     def commit(self) -> None:
         """Give the finished file its final name."""

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 from inertia_study.analysis.elements import coupling_pairs, element_names, frame_elements
 from inertia_study.dynamics.inertia import FRAMES
-from inertia_study.io.codecs.jointstate_layout import JointStateLayout, joint_state_layout
+from inertia_study.io.codecs.jointstate_cdr import JointStateLayout, joint_state_layout
 from inertia_study.model.robot import Robot
 from inertia_study.model.units import element_units
 

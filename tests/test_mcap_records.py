@@ -1,0 +1,222 @@
+"""The record-level MCAP module against mcap's own encoding.
+
+io/codecs/mcap_records.py writes and walks MCAP records without mcap's Writer and reader (for
+speed). Every byte it writes is compared here with what mcap's record classes and Writer
+produce, so an mcap release that changes any of it fails these tests loudly.
+"""
+
+from __future__ import annotations
+
+import io
+import struct
+import zlib
+
+import mcap
+import numpy as np
+import pytest
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.reader import make_reader
+from mcap.records import Chunk, Message, MessageIndex
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+
+from inertia_study.io.codecs.jointstate_cdr import (
+    JOINT_STATE,
+    JOINT_STATE_DEFINITION,
+    encode,
+    joint_state_layout,
+)
+from inertia_study.io.codecs.mcap_bulk import BulkMcapWriter
+from inertia_study.io.codecs.mcap_records import (
+    MAGIC,
+    MESSAGE_HEADER,
+    McapVersionError,
+    chunk_header,
+    filled,
+    message_field,
+    message_index_records,
+    read_linear,
+    require_tested_mcap,
+    sample_records,
+    summary_section,
+)
+
+NAMES = ("a", "bb")
+T0 = 1_700_000_000 * 10**9
+
+
+def encoded(record) -> bytes:
+    builder = RecordBuilder()
+    record.write(builder)
+    return builder.end()
+
+
+def test_the_installed_mcap_is_the_tested_one():
+    require_tested_mcap()
+
+
+def test_another_mcap_release_is_refused_with_a_clear_error(monkeypatch, tmp_path):
+    monkeypatch.setattr(mcap, "__version__", "1.7.0")
+    with pytest.raises(McapVersionError, match=r"mcap 1\.7\.0 is installed.*mcap==1\.6\.\*"):
+        require_tested_mcap()
+    with pytest.raises(McapVersionError):
+        BulkMcapWriter(io.BytesIO())
+    with pytest.raises(McapVersionError):
+        read_linear(io.BytesIO(b""), 0, None)
+    assert isinstance(McapVersionError("x"), ImportError)
+
+
+def test_magic_and_message_header_are_mcaps():
+    stream = io.BytesIO()
+    writer = Writer(stream)
+    writer.start()
+    writer.finish()
+    assert stream.getvalue()[:8] == MAGIC == stream.getvalue()[-8:]
+    record = Message(channel_id=3, sequence=7, log_time=11, publish_time=13, data=b"abc")
+    raw = np.frombuffer(encoded(record), np.uint8)
+    assert len(raw) == MESSAGE_HEADER + 3
+    expected = {"opcode": Opcode.MESSAGE, "length": len(raw) - 9, "channel_id": 3, "sequence": 7, "log_time": 11,
+                "publish_time": 13}
+    for name, value in expected.items():
+        assert message_field(raw, np.array([0]), name)[0] == value, name
+
+
+def sample(stamps, q, qd):
+    """Rows of two topics' Message records, and the same records as mcap encodes them."""
+    layouts = [joint_state_layout(list(NAMES), {"position": 2, "velocity": 2}), joint_state_layout([], {"position": 2})]
+    records = sample_records(layouts, [1, 2])
+    rows = filled(records, len(stamps))
+    sec, nanosec = np.divmod(stamps, 10**9)
+    for number in range(2):
+        for name, value in {"sequence": np.arange(len(stamps)), "log_time": stamps, "publish_time": stamps + 5,
+                            "sec": sec, "nanosec": nanosec, "position": q}.items():
+            rows[f"{number}.{name}"] = value
+    rows["0.velocity"] = qd
+    payloads = [encode(stamps, NAMES, q, qd), encode(stamps, (), q)]
+    messages = [[Message(channel_id=number + 1, sequence=k, log_time=int(stamps[k]), publish_time=int(stamps[k]) + 5,
+                         data=payloads[number][k].tobytes()) for number in range(2)] for k in range(len(stamps))]
+    return records, rows, messages
+
+
+def test_sample_records_are_mcaps_message_records(rng):
+    stamps = T0 + np.arange(4) * 1_000_003
+    q, qd = rng.normal(size=(4, 2)), rng.normal(size=(4, 2))
+    records, rows, messages = sample(stamps, q, qd)
+    for k in range(4):
+        assert rows[k:k + 1].view(np.uint8).tobytes() == b"".join(encoded(m) for m in messages[k])
+    assert records.starts == [0, len(encoded(messages[0][0]))]
+
+
+def test_chunk_and_message_index_records_are_mcaps():
+    data = bytes(range(37))
+    chunk = Chunk(compression="zstd", data=data, message_start_time=5, message_end_time=9, uncompressed_crc=0,
+                  uncompressed_size=100)
+    assert chunk_header(len(data), compression="zstd", start=5, end=9, uncompressed_size=100) + data == encoded(chunk)
+    log_times = np.array([5, 7, 9])
+    offsets = {1: np.array([0, 40, 80]), 2: np.array([20, 60, 100])}
+    written, where = message_index_records(log_times, offsets, 1000)
+    first = encoded(MessageIndex(1, [(5, 0), (7, 40), (9, 80)]))
+    assert written == first + encoded(MessageIndex(2, [(5, 20), (7, 60), (9, 100)]))
+    assert where == {1: 1000, 2: 1000 + len(first)}
+
+
+def test_the_summary_section_is_what_mcaps_writer_finishes_with():
+    stream = io.BytesIO()
+    writer = Writer(stream, chunk_size=200)
+    writer.start(profile="ros2", library="test")
+    schema = writer.register_schema(JOINT_STATE, "ros2msg", JOINT_STATE_DEFINITION.encode())
+    channels = [writer.register_channel(topic, "cdr", schema, {"k": topic}) for topic in ("/a", "/b")]
+    writer.add_metadata("inertia_study", {"robot": "ur5"})
+    writer.add_attachment(1, 2, "robot.urdf", "application/xml", b"<robot/>")
+    for k in range(40):
+        writer.add_message(channels[k % 2], T0 + k, bytes(k), T0 + k, sequence=k)
+    writer.finish()
+    data = stream.getvalue()
+    summary = make_reader(io.BytesIO(data)).get_summary()
+    (summary_start,) = struct.unpack_from("<Q", data, len(data) - 8 - 20)
+    data_end = summary_start - 13  # the DataEnd record (opcode, length, crc) just before the summary
+    assert data[data_end] == Opcode.DATA_END
+    ours = summary_section(data_end, schemas=list(summary.schemas.values()), channels=list(summary.channels.values()),
+                           statistics=summary.statistics, chunk_indexes=summary.chunk_indexes,
+                           attachment_indexes=summary.attachment_indexes, metadata_indexes=summary.metadata_indexes)
+    assert ours == data[data_end:]
+
+
+def write_bulk(path, stamps, q, qd, chunks):
+    records, rows, messages = sample(stamps, q, qd)
+    with path.open("wb") as handle:
+        writer = BulkMcapWriter(handle)
+        writer.start(profile="ros2", library="test")
+        schema = writer.register_schema(JOINT_STATE, "ros2msg", JOINT_STATE_DEFINITION.encode())
+        for topic in ("/a", "/b"):
+            writer.register_channel(topic, "cdr", schema, {"k": topic})
+        writer.add_metadata("inertia_study", {"robot": "ur5"})
+        writer.add_attachment("robot.urdf", "application/xml", b"<robot/>", log_time=2, create_time=1)
+        for part in np.array_split(np.arange(len(stamps)), chunks):
+            block = rows[part[0]:part[-1] + 1]  # a view: a structured copy would skip the bytes between fields
+            step = np.arange(len(part)) * records.size
+            writer.add_chunk([block.view(np.uint8)], stamps[part], {1: step + records.starts[0], 2: step + records.starts[1]})
+        writer.finish()
+    return messages
+
+
+def test_a_bulk_file_reads_back_like_one_mcaps_writer_wrote(tmp_path, rng):
+    stamps = T0 + np.arange(50) * 1_000_000
+    q, qd = rng.normal(size=(50, 2)), rng.normal(size=(50, 2))
+    messages = write_bulk(tmp_path / "bulk.mcap", stamps, q, qd, chunks=3)
+    data = (tmp_path / "bulk.mcap").read_bytes()
+    list(StreamReader(io.BytesIO(data), validate_crcs=True).records)  # every record parses, in order
+    reader = make_reader(io.BytesIO(data))
+    summary = reader.get_summary()
+    stats = summary.statistics
+    assert (stats.message_count, stats.channel_message_counts, stats.chunk_count) == (100, {1: 50, 2: 50}, 3)
+    assert (stats.message_start_time, stats.message_end_time) == (int(stamps[0]), int(stamps[-1]))
+    assert [(m.name, m.metadata) for m in reader.iter_metadata()] == [("inertia_study", {"robot": "ur5"})]
+    assert [(a.name, a.data, a.log_time, a.create_time) for a in reader.iter_attachments()] == [
+        ("robot.urdf", b"<robot/>", 2, 1)]
+    read = [(m.channel_id, m.sequence, m.log_time, m.publish_time, m.data) for _, _, m in reader.iter_messages()]
+    assert read == [(m.channel_id, m.sequence, m.log_time, m.publish_time, m.data) for pair in messages for m in pair]
+    summary_start, offsets_start, crc = struct.unpack_from("<QQI", data, len(data) - 8 - 20)
+    body = data[summary_start:len(data) - 8 - 29]  # the summary section, before the 29-byte Footer record
+    assert crc == zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, offsets_start), zlib.crc32(body))
+
+
+class Collect:
+    def __init__(self) -> None:
+        self.schemas, self.channels, self.seen = [], [], []
+
+    def schema(self, record) -> None:
+        self.schemas.append(record.name)
+
+    def channel(self, record) -> None:
+        self.channels.append(record.topic)
+
+    def messages(self, buffer, starts, lengths) -> None:
+        assert np.all(message_field(buffer, starts, "length") == lengths)
+        self.seen.extend(zip(message_field(buffer, starts, "channel_id").tolist(),
+                             message_field(buffer, starts, "log_time").tolist()))
+
+
+@pytest.mark.parametrize("chunked, compression", [(True, CompressionType.ZSTD), (True, CompressionType.LZ4),
+                                                  (False, CompressionType.NONE)])
+def test_read_linear_hands_over_every_message_and_stops_where_a_file_is_cut(tmp_path, chunked, compression):
+    stream = io.BytesIO()
+    writer = Writer(stream, chunk_size=300, use_chunking=chunked, compression=compression)
+    writer.start()
+    schema = writer.register_schema("s", "x", b"")
+    channels = [writer.register_channel(topic, "cdr", schema) for topic in ("/a", "/b")]
+    for k in range(60):
+        writer.add_message(channels[k % 2], T0 + k, bytes(k % 7), T0 + k)
+    writer.finish()
+    data = stream.getvalue()
+    expected = [(m.channel_id, m.log_time) for _, _, m in make_reader(io.BytesIO(data)).iter_messages(log_time_order=False)]
+    sink = Collect()
+    done = read_linear(io.BytesIO(data[8:]), len(data), sink)
+    assert done.footer and done.data_end
+    assert set(sink.schemas) == {"s"} and sorted(set(sink.channels)) == ["/a", "/b"]  # the summary repeats them
+    assert sink.seen == expected
+    cut = Collect()
+    done = read_linear(io.BytesIO(data[8:len(data) // 2]), len(data) // 2, cut)
+    assert not done.footer and 8 < done.good <= len(data) // 2
+    assert cut.seen == expected[:len(cut.seen)] and 0 < len(cut.seen) < len(expected)
