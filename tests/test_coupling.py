@@ -13,7 +13,6 @@ from inertia_study.analysis.coupling.metrics import (
     CouplingThresholds,
     ThresholdError,
     VariationThresholds,
-    normalised_coupling,
     reference_torque,
 )
 from inertia_study.analysis.coupling.series import EnvelopeRecorder
@@ -29,6 +28,7 @@ from inertia_study.analysis.coupling.simplify import (
     recommend,
 )
 from inertia_study.analysis.coupling.study import CouplingOptions, study_coupling
+from inertia_study.analysis.elements import normalised_coupling
 from inertia_study.dynamics.inertia import inertia_matrices, refer
 from inertia_study.io.readers.robots import load_robot
 from inertia_study.io.readers.trajectory_csv import read_csv_trajectory

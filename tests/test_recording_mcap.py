@@ -23,8 +23,7 @@ from mcap_ros2.writer import Writer
 from recording_cases import fill_disk_after, partial_files, record, sinusoids
 from rerun.chunk import RrdReader
 
-from inertia_study.analysis.coupling.metrics import normalised_coupling
-from inertia_study.analysis.elements import coupling_pairs, element_names, frame_elements
+from inertia_study.analysis.elements import coupling_pairs, element_names, frame_elements, normalised_coupling
 from inertia_study.dynamics.inertia import FRAMES, inertia_matrices
 from inertia_study.io.codecs.jointstate_cdr import JOINT_STATE_DEFINITION as MESSAGE_DEFINITION
 from inertia_study.io.codecs.jointstate_cdr import joint_state_layout

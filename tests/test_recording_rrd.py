@@ -12,8 +12,7 @@ from conftest import assert_one_line_error, run
 from recording_cases import fill_disk_after, record
 from rerun.chunk import RrdReader
 
-from inertia_study.analysis.coupling.metrics import normalised_coupling
-from inertia_study.analysis.elements import coupling_pairs, element_names
+from inertia_study.analysis.elements import coupling_pairs, element_names, normalised_coupling
 from inertia_study.dynamics.inertia import inertia_matrices
 from inertia_study.io import viewer
 from inertia_study.io.writers.recording_rrd import (

@@ -41,16 +41,41 @@ def select_elements(H: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.nda
     return H[:, rows, cols]
 
 
+def coupling_matrix(H: np.ndarray) -> np.ndarray:
+    """``k_ij = h_ij / sqrt(h_ii h_jj)`` of every element, same shape as ``H`` [-] (ones on the diagonal).
+
+    The one place the normalised coupling is computed.
+
+    Args:
+        H: symmetric positive definite matrices ``(..., n, n)`` (link side, or motor side:
+            the same number times ``sign(r_i r_j)``).
+
+    """
+    root = np.sqrt(np.diagonal(H, axis1=-2, axis2=-1))
+    return H / (root[..., :, None] * root[..., None, :])
+
+
 def coupling(H: np.ndarray) -> np.ndarray:
-    """``k_ij = h_ij / sqrt(h_ii h_jj)`` for ``i < j``, ``(k, n (n - 1) / 2)`` [-].
+    """The couplings ``k_ij`` of the pairs ``i < j`` (:func:`coupling_pairs`), ``(k, n (n - 1) / 2)`` [-].
 
     Args:
         H: a chunk ``(k, n, n)`` of symmetric positive definite matrices (link side).
 
     """
     rows, cols = coupling_pairs(H.shape[1])
-    diagonal = np.sqrt(np.diagonal(H, axis1=1, axis2=2))  # (k, n)
-    return H[:, rows, cols] / (diagonal[:, rows] * diagonal[:, cols])
+    return coupling_matrix(H)[:, rows, cols]
+
+
+def normalised_coupling(H: np.ndarray) -> np.ndarray:
+    """:func:`coupling_matrix` of a matrix referred to any frame: ``sign(h_ij) sqrt(h_ij h_ji / (h_ii h_jj))``.
+
+    For a symmetric H with positive diagonal this is :func:`coupling_matrix`; the product
+    form also holds for the ``paper`` frame, whose rows are scaled by ``1 / r_i`` (same
+    shape as ``H`` ``(..., n, n)``).
+    """
+    diagonal = np.diagonal(H, axis1=-2, axis2=-1)
+    product = H * np.swapaxes(H, -1, -2) / (diagonal[..., :, None] * diagonal[..., None, :])
+    return np.sign(H) * np.sqrt(np.maximum(product, 0.0))
 
 
 def effective_inertia(H_motor: np.ndarray) -> np.ndarray:

@@ -63,6 +63,27 @@ class ElementStats:
         )
 
 
+def update_extreme(best: np.ndarray, where: np.ndarray, values: np.ndarray, start: int, *, lowest: bool = False) -> None:
+    """Fold a chunk into a running maximum over time (minimum with ``lowest``) and its sample index.
+
+    The one running argmax of the package. Only values strictly beyond ``best`` replace it,
+    so the first sample of a tie is kept.
+
+    Args:
+        best: the extreme so far, ``shape``; updated in place.
+        where: the sample index of each extreme, ``shape``; updated in place.
+        values: the chunk ``(k, *shape)``, samples ``start`` to ``start + k - 1``.
+        start: the index of the chunk's first sample.
+        lowest: track the minimum instead.
+
+    """
+    k = values.argmin(axis=0) if lowest else values.argmax(axis=0)
+    extreme = np.take_along_axis(values, k[None], axis=0)[0]
+    better = extreme < best if lowest else extreme > best
+    best[better] = extreme[better]
+    where[better] = k[better] + start
+
+
 class _Accumulator:
     """Running min, max, max |h| (with its sample) and shifted sums for mean and std."""
 
@@ -81,12 +102,7 @@ class _Accumulator:
             self.shift = H[0].copy()  # shifting by a typical value keeps sumsq accurate
         np.minimum(self.min, H.min(axis=0), out=self.min)
         np.maximum(self.max, H.max(axis=0), out=self.max)
-        absolute = np.abs(H)
-        k = absolute.argmax(axis=0)
-        peak = np.take_along_axis(absolute, k[None], axis=0)[0]
-        better = peak > self.max_abs
-        self.max_abs[better] = peak[better]
-        self.argmax_abs[better] = k[better] + samples.start
+        update_extreme(self.max_abs, self.argmax_abs, np.abs(H), samples.start)
         d = H - self.shift
         self.sum += d.sum(axis=0)
         self.sumsq += np.einsum("tij,tij->ij", d, d)

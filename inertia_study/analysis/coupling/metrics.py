@@ -6,7 +6,7 @@ and ``qdd`` the link accelerations of the trajectory:
 * normalised coupling ``k_ij = h_ij / sqrt(h_ii h_jj)`` [-]; ``|k_ij| < 1`` for a positive
   definite H. It is the same in the ``link`` and ``motor`` frames up to the sign of
   ``r_i r_j`` (a congruence ``R^-1 H R^-1``); for the non-symmetric ``paper`` frame the
-  same number is ``sign(h_aij) sqrt(h_aij h_aji / (h_aii h_ajj))`` (:func:`normalised_coupling`).
+  same number is ``sign(h_aij) sqrt(h_aij h_aji / (h_aii h_ajj))`` (:func:`inertia_study.analysis.elements.normalised_coupling`).
 * coupling torque ``c_ij(t) = h_ij(t) qdd_j(t)`` [N m, link side]: the part of axis i's
   inertial torque caused by the acceleration of axis j; ``c_ii`` is the axis' own inertial
   torque. On the motor side it is ``c_ij / r_i``, so every ratio of torques of the same
@@ -21,7 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from inertia_study.analysis.statistics import ElementStats, _Accumulator
+from inertia_study.analysis.elements import coupling_matrix
+from inertia_study.analysis.statistics import ElementStats, _Accumulator, update_extreme
 from inertia_study.dynamics.inertia import frame_scale
 from inertia_study.errors import InertiaStudyError
 from inertia_study.model.drives import Drives
@@ -140,22 +141,11 @@ class CouplingStats:
         """``max_abs``, ``min`` and ``max`` of ``k_ij`` in ``frame``.
 
         The sign of element (i, j) of the frame's scaling applies: ``r_i r_j`` for ``motor``,
-        ``r_i`` for ``paper`` (:func:`normalised_coupling` takes the sign of ``h_aij``).
+        ``r_i`` for ``paper`` (:func:`~inertia_study.analysis.elements.normalised_coupling` takes the sign of ``h_aij``).
         """
         sign = np.sign(frame_scale(gear_ratio, frame))
         lo, hi = self.k.min * sign, self.k.max * sign
         return {"max_abs": self.k.max_abs, "min": np.minimum(lo, hi), "max": np.maximum(lo, hi)}
-
-
-def normalised_coupling(H: np.ndarray) -> np.ndarray:
-    """``k_ij = sign(h_ij) sqrt(h_ij h_ji / (h_ii h_jj))`` of ``H`` ``(T, n, n)``, same shape.
-
-    For a symmetric H with positive diagonal this is ``h_ij / sqrt(h_ii h_jj)``; the product
-    form also holds for the ``paper`` frame, whose rows are scaled by ``1 / r_i``.
-    """
-    d = np.diagonal(H, axis1=-2, axis2=-1)
-    product = H * np.swapaxes(H, -1, -2) / (d[..., :, None] * d[..., None, :])
-    return np.sign(H) * np.sqrt(np.maximum(product, 0.0))
 
 
 class CouplingAccumulator:
@@ -178,19 +168,14 @@ class CouplingAccumulator:
     def add(self, samples: slice, H: np.ndarray) -> None:
         """Accumulate one chunk: ``H`` ``(k, n, n)`` for ``samples``."""
         a = self.qdd[samples]
-        d = np.sqrt(np.diagonal(H, axis1=1, axis2=2))
-        self.k.add(samples, H / (d[:, :, None] * d[:, None, :]))
+        self.k.add(samples, coupling_matrix(H))
         C = H * a[:, None, :]
         self.torque.add(samples, C)
         tau = C.sum(axis=2)
         np.maximum(self.inertial_max, np.abs(tau).max(axis=0), out=self.inertial_max)
         self.inertial_sumsq += np.einsum("ki,ki->i", tau, tau)
-        diagonal = np.diagonal(H, axis1=1, axis2=2)
-        k = diagonal.argmin(axis=0)
-        low = diagonal[k, np.arange(diagonal.shape[1])]
-        better = low < self.diagonal_min
-        self.diagonal_min[better] = low[better]
-        self.diagonal_argmin[better] = k[better] + samples.start
+        update_extreme(self.diagonal_min, self.diagonal_argmin, np.diagonal(H, axis1=1, axis2=2), samples.start,
+                       lowest=True)
 
     def result(self) -> CouplingStats:
         """The accumulated metrics."""

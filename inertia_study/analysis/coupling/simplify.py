@@ -20,6 +20,7 @@ import numpy as np
 
 from inertia_study.analysis.coupling.definite import positive_definite
 from inertia_study.analysis.coupling.metrics import ThresholdError
+from inertia_study.analysis.statistics import update_extreme
 from inertia_study.errors import InertiaStudyError
 
 NOMINALS = ("mean", "max", "min")
@@ -276,12 +277,7 @@ class ModelErrorAccumulator:
 
     def _add_error(self, m: int, start: int, e: np.ndarray) -> None:
         self.sumsq[m] += np.einsum("ki,ki->i", e, e)
-        absolute = np.abs(e)
-        k = absolute.argmax(axis=0)
-        peak = absolute[k, np.arange(e.shape[1])]
-        better = peak > self.max[m]
-        self.max[m, better] = peak[better]
-        self.argmax[m, better] = k[better] + start
+        update_extreme(self.max[m], self.argmax[m], np.abs(e), start)
 
     def result(self) -> dict[str, ModelErrors]:
         """Errors by model name."""
