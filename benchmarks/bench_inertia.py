@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from inertia_study.analysis.statistics import study_inertia
-from inertia_study.dynamics.inertia import frame_scale, iter_inertia
+from inertia_study.dynamics.inertia import iter_inertia
 from inertia_study.io.readers.robots import load_robot
 from inertia_study.model.pinocchio_model import pinocchio_configuration
 from inertia_study.trajectory.trajectory import Trajectory
@@ -58,7 +58,7 @@ def main() -> None:
         for _ in iter_inertia(robot, trajectory.q):
             pass
 
-    scales = {frame: frame_scale(robot.drives.gear_ratio, frame) for frame in ("paper", "motor")}
+    scales = {frame: robot.drives.scale(frame) for frame in ("paper", "motor")}
 
     def three_frames():
         buffers = None

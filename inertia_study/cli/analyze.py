@@ -24,7 +24,7 @@ from inertia_study.cli.trajectory_options import (
 from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD
 from inertia_study.io.resources import DEFAULT_TRAJECTORY
 from inertia_study.io.tables import fmt, matrix_table, table
-from inertia_study.io.writers.textfile import check_writable, write_text_atomic
+from inertia_study.io.writers.outputs import check_output, write_text_atomic
 from inertia_study.model.drives import FRAMES
 from inertia_study.model.units import element_units
 
@@ -74,7 +74,7 @@ def analyze(
     check_choice(frame, FRAMES, "--frame")
     check_choice(method, list(BACKENDS), "--method")
     if output is not None:
-        check_writable(output)
+        check_output(output, force=True)
     options = trajectory_options(topic, fix, time, resample, start, end)
     robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits)
     recording = rrd or mcap  # the one the viewer opens

@@ -38,7 +38,7 @@ from inertia_study.control.export import (
 from inertia_study.control.model import ControlModel, build_control_model
 from inertia_study.control.tuning import Gains
 from inertia_study.errors import InertiaStudyError
-from inertia_study.io.writers.textfile import write_text_atomic
+from inertia_study.io.writers.outputs import write_text_atomic
 
 ELEMENT_KEYS = ("nominal", "min", "max", "mean", "std", "max_abs")
 OLD_DT_GIVEN = "--dt"  # dt_source of files written before it named the parameter
