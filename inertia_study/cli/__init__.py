@@ -37,6 +37,8 @@ FLAGS = {  # library parameter names (InertiaStudyError.parameters) -> the optio
     "method": "--method",
     "resample": "--resample",
     "resample_period": "--resample",
+    "samples": "--samples",
+    "starts": "--starts",
     "time": "--time",
     "topic": "--topic",
 }
@@ -70,7 +72,7 @@ def user_errors(func: Callable[..., Any]) -> Callable[..., Any]:
 
 def _register() -> None:
     # each module adds its commands to ``app``
-    from inertia_study.cli import analyze, methods, report, robots, trajectory, view  # noqa: F401
+    from inertia_study.cli import analyze, bounds, methods, report, robots, trajectory, view  # noqa: F401
 
 
 _register()

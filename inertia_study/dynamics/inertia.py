@@ -7,7 +7,7 @@ are :class:`~inertia_study.model.drives.Frame`; :meth:`Drives.refer` maps H onto
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
@@ -15,6 +15,8 @@ from inertia_study.dynamics.backends import DEFAULT_METHOD, make_backend
 from inertia_study.model.robot import Robot
 
 CHUNK_SIZE = 16384  # samples per chunk: 16384 x 6 x 6 doubles = 4.7 MB
+
+InertiaFunction = Callable[..., np.ndarray]  # (q (k, n), out=None) -> H (k, n, n)
 
 
 def iter_inertia(
@@ -25,16 +27,30 @@ def iter_inertia(
     Memory is one chunk whatever the trajectory length; the yielded array is reused, so a
     consumer that keeps it must copy it.
     """
-    backend = make_backend(robot.model, method)
-    reflected = robot.drives.reflected_inertia
-    diagonal = np.arange(robot.n)
+    evaluate = inertia_function(robot, method=method)
     buffer = np.empty((min(chunk_size, len(q)), robot.n, robot.n))
     for start in range(0, len(q), chunk_size):
         stop = min(start + chunk_size, len(q))
-        H = buffer[: stop - start]
-        backend.compute(q[start:stop], H)
+        yield slice(start, stop), evaluate(q[start:stop], buffer[: stop - start])
+
+
+def inertia_function(robot: Robot, *, method: str = DEFAULT_METHOD) -> InertiaFunction:
+    """``H = f(q, out=None)``: H ``(k, n, n)`` link side, rotors included, at ``q`` ``(k, n)``.
+
+    The backend is built once, so many small calls (an optimiser's) cost no set-up; ``out``,
+    when given, is filled and returned, else a new array is.
+    """
+    backend = make_backend(robot.model, method)
+    reflected = robot.drives.reflected_inertia
+    diagonal = np.arange(robot.n)
+
+    def evaluate(q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        H = np.empty((len(q), robot.n, robot.n)) if out is None else out
+        backend.compute(q, H)
         H[:, diagonal, diagonal] += reflected
-        yield slice(start, stop), H
+        return H
+
+    return evaluate
 
 
 def inertia_matrices(

@@ -117,3 +117,19 @@ def pinocchio_configuration(model, q: np.ndarray) -> np.ndarray:
         else:
             out[:, joint.idx_q] = q[:, axis]
     return out
+
+
+def last_body_frame(model: pin.Model) -> str:
+    """The frame of the last joint's child body, the default tool frame.
+
+    The first ``BODY`` frame on the model's last joint (URDF, MJCF); else its first
+    operational frame (a YAML description's ``link<n>``, the DH frame of the last link); else
+    the joint's own frame.
+    """
+    last = model.njoints - 1
+    attached = [frame for frame in model.frames if frame.parentJoint == last]
+    for kind in (pin.FrameType.BODY, pin.FrameType.OP_FRAME):
+        for frame in attached:
+            if frame.type == kind:
+                return str(frame.name)
+    return str(model.names[last])

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import sys
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -233,9 +234,15 @@ class BatchedCRBA:
         floating = c.base is not None
         mass, lever, inertia = c.base if c.base is not None else (0.0, np.zeros(3), np.zeros((3, 3)))
         joints = q[:, 6:] if floating else q
-        _crba_batch(c.parent, c.prismatic, c.axis, c.placement_rotation, c.placement_translation, c.mass,
-                    c.lever, c.inertia, self.unrelated, np.ascontiguousarray(joints, dtype=np.float64), out,
-                    float(mass), np.asarray(lever, dtype=float), np.asarray(inertia, dtype=float), floating)
+        threads = numba.get_num_threads()
+        if len(q) <= BLOCK:  # one block runs on one thread; waking the others costs more than the work
+            numba.set_num_threads(1)
+        try:
+            _crba_batch(c.parent, c.prismatic, c.axis, c.placement_rotation, c.placement_translation, c.mass,
+                        c.lever, c.inertia, self.unrelated, np.ascontiguousarray(joints, dtype=np.float64), out,
+                        float(mass), np.asarray(lever, dtype=float), np.asarray(inertia, dtype=float), floating)
+        finally:
+            numba.set_num_threads(threads)
 
     def count_operations(self, q: np.ndarray) -> Operations:
         """Count one sample at ``q`` ``(size,)`` by running the kernel's Python source on counted numbers.
