@@ -60,6 +60,10 @@ def analyze(
     rrd: Annotated[Path | None, typer.Option(help="Record to a rerun .rrd with its dashboard (matrix of --frame).")] = None,
     spawn: Annotated[bool, typer.Option(help="Open the rerun viewer on the recording.")] = False,
     force: Annotated[bool, typer.Option(help="Overwrite existing recordings.")] = False,
+    cartesian: Annotated[bool, typer.Option(
+        help="Also the operational-space inertia at the tool, Lambda = (J H^-1 J^T)^-1, and its 3x3 translational block.")] = False,
+    tool_frame: Annotated[str | None, typer.Option(
+        help="Tool frame for --cartesian (default: the last joint's child body).")] = None,
     topic: Topic = None,
     fix: Fix = None,
     time: Time = "auto",
@@ -76,15 +80,23 @@ def analyze(
     if output is not None:
         check_output(output, force=True)
     options = trajectory_options(topic, fix, time, resample, start, end)
+    if tool_frame is not None and not cartesian:
+        raise typer.BadParameter("needs --cartesian", param_hint="--tool-frame")
     robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits)
+    operational = None
+    if cartesian:
+        from inertia_study.analysis.cartesian import OperationalSpaceAccumulator
+
+        operational = OperationalSpaceAccumulator(robot, trajectory.q, tool_frame=tool_frame)
+    sinks = [operational] if operational else []
     recording = rrd or mcap  # the one the viewer opens
     if recording is None:
         if spawn:
             raise typer.BadParameter("needs --rrd or --mcap", param_hint="--spawn")
-        link_stats = study_inertia(robot, trajectory, method=method)
+        link_stats = study_inertia(robot, trajectory, method=method, sinks=sinks)
     else:
         link_stats = record_study(robot, trajectory, trajectory_file, drives, frame=frame, method=method, mcap=mcap,
-                                  rrd=rrd, force=force, command=command_line(ctx))
+                                  rrd=rrd, force=force, command=command_line(ctx), sinks=sinks)
         if spawn:
             from inertia_study.io.viewer import open_viewer
 
@@ -92,7 +104,11 @@ def analyze(
     stats = link_stats.referred(robot.drives, frame)
     for note in robot.notes:
         warn(note)
-    text = json.dumps(summary(robot, trajectory, stats, method), indent=1) if json_out else report(robot, trajectory, stats)
+    operational_stats = operational.result() if operational else None
+    if json_out:
+        text = json.dumps(summary(robot, trajectory, stats, method, cartesian=operational_stats), indent=1)
+    else:
+        text = report(robot, trajectory, stats, cartesian=operational_stats)
     if output is None:
         print(text)
     else:
@@ -114,7 +130,7 @@ def command_line(ctx: typer.Context) -> str:
 
 
 def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: str, method: str,
-                 mcap: Path | None, rrd: Path | None, force: bool, command: str) -> ElementStats:
+                 mcap: Path | None, rrd: Path | None, force: bool, command: str, sinks=()) -> ElementStats:
     """The study with its recordings written by the study's sinks."""
     from inertia_study.io.writers.recordings import (
         check_recordings,
@@ -127,8 +143,8 @@ def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: s
     metadata = run_metadata(robot, trajectory, trajectory_path=path, frame=frame, method=method,
                             frame_meanings=FRAME_MEANING, command_line=command)
     with open_recordings(robot, trajectory, mcap=mcap, rrd=rrd, frame=frame, metadata=metadata,
-                         attachments=recording_attachments(robot, path)) as sinks:
-        return study_inertia(robot, trajectory, method=method, sinks=sinks)
+                         attachments=recording_attachments(robot, path)) as writers:
+        return study_inertia(robot, trajectory, method=method, sinks=[*writers, *sinks])
 
 
 def matrix_list(values: np.ndarray) -> list[list[float]]:
@@ -136,8 +152,8 @@ def matrix_list(values: np.ndarray) -> list[list[float]]:
     return [[float(x) for x in row] for row in values]
 
 
-def summary(robot, trajectory, stats: ElementStats, method: str) -> dict:
-    """The JSON object of ``analyze --json``."""
+def summary(robot, trajectory, stats: ElementStats, method: str, *, cartesian=None) -> dict:
+    """The JSON object of ``analyze --json`` (with ``cartesian``: a ``cartesian`` key)."""
     diagonal = stats.diagonal()
     out = {
         "robot": robot.name,
@@ -166,11 +182,15 @@ def summary(robot, trajectory, stats: ElementStats, method: str) -> dict:
 
         out["base_dofs"] = robot.base_dofs
         out["partitions"] = block_summary(stats, robot.base_dofs, robot.joint_names)
+    if cartesian is not None:
+        from inertia_study.cli.cartesian import cartesian_summary
+
+        out["cartesian"] = cartesian_summary(cartesian)
     return out
 
 
-def report(robot, trajectory, stats: ElementStats) -> str:
-    """The tables of ``analyze``."""
+def report(robot, trajectory, stats: ElementStats, *, cartesian=None) -> str:
+    """The tables of ``analyze`` (with ``cartesian``: the operational-space inertia after them)."""
     labels = [str(k + 1) for k in range(robot.n)]
     units = element_units(robot, stats.frame)
     unit_set = sorted({u for row in units for u in row})
@@ -201,6 +221,10 @@ def report(robot, trajectory, stats: ElementStats) -> str:
     lines.append(table(["axis", "min", "max", "max/min", "unit"], rows))
     if robot.base_dofs:
         lines += ["", *floating_report(robot, stats)]
+    if cartesian is not None:
+        from inertia_study.cli.cartesian import cartesian_report
+
+        lines += ["", *cartesian_report(cartesian)]
     return "\n".join(lines)
 
 
