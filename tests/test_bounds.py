@@ -216,3 +216,23 @@ def test_cli_table_and_errors():
         assert text in result.stdout
     assert_one_line_error(run("bounds", "--robot", "nosuch"), "unknown robot 'nosuch'")
     assert run("bounds", "--frame", "joint").exit_code != 0
+
+
+def test_report_section(tmp_path):
+    robot = two_link(tmp_path, drives=DRIVES)
+    t = np.arange(200) * 0.01
+    rows = "\n".join(f"{x:.3f},{0.8 * np.sin(2 * x):.9f},{0.5 * np.cos(3 * x):.9f}" for x in t)
+    (tmp_path / "motion.csv").write_text("t,shoulder,elbow\n" + rows + "\n")
+    out = tmp_path / "report"
+    result = run("report", "--robot", tmp_path / "two.yaml", "--trajectory", tmp_path / "motion.csv", "-o", out,
+                 "--bounds", "--json")
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.stdout)
+    b = summary["bounds"]
+    assert b["frame"] == "paper" and b["held"] == ["shoulder"]
+    bounds = workspace_bounds(robot)  # the same defaults
+    np.testing.assert_allclose(b["max_abs"], bounds.referred(robot.drives, "paper").inertia.max_abs, rtol=1e-15)
+    workspace = np.diag(np.array(b["max"]))
+    assert (np.array(summary["diagonal"]["max"]) <= workspace + 1e-12 * np.abs(workspace)).all()  # r_2 < 0: h_a22 < 0
+    text = (out / "report.md").read_text()
+    assert "## Bounds over the workspace" in text and "| axis | trajectory min | trajectory max | workspace min" in text

@@ -138,6 +138,8 @@ def report(
     drives: DrivesOption = None,
     frame: Annotated[str, typer.Option(help="Frame of Table 1 and the time plots: link, paper or motor.")] = "paper",
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as one JSON object.")] = False,
+    bounds: Annotated[bool, typer.Option(
+        "--bounds", help="Add the bounds of every element over the joint limits (as `inertia-study bounds`).")] = False,
     bandwidth_hz: BandwidthHz = 10.0,
     damping: Damping = 0.7,
     controller: Controller = "pd",
@@ -167,7 +169,13 @@ def report(
     reading = trajectory_options(topic, fix, time, resample, start, end)
     study = run_study(robot_spec, trajectory_file, drives, method, strict_limits, reading, torque_share=torque_share, coupling=coupling,
                       budget=budget, budget_metric=budget_on, nominal=nominal, blocks=blocks, reference=reference)
-    result = build_report(study, frame=frame, bandwidth=2 * np.pi * bandwidth_hz, damping=damping, controller=controller)
+    workspace = None
+    if bounds:
+        from inertia_study.analysis.bounds import workspace_bounds
+
+        workspace = workspace_bounds(study.robot)
+    result = build_report(study, frame=frame, bandwidth=2 * np.pi * bandwidth_hz, damping=damping, controller=controller,
+                          bounds=workspace)
     write_report(output, result)
     if json_out:
         print(json.dumps(result.summary, indent=1, allow_nan=False))

@@ -148,6 +148,49 @@ def _poles(s: dict) -> list:
     ]
 
 
+def bounds_entry(bounds, frame: str, joint_names: list[str], drives) -> dict:
+    """The report summary's ``bounds``: link-frame :class:`~inertia_study.analysis.bounds.WorkspaceBounds` in ``frame``."""
+    referred = bounds.referred(drives, frame).inertia
+    n = len(joint_names)
+    keep = np.triu(np.ones((n, n), dtype=bool))
+    gap = np.nan_to_num(bounds.inertia.gap())[keep]
+    return {
+        "frame": frame,
+        "samples": bounds.samples,
+        "seed": bounds.seed,
+        "held": [name for name, held in zip(joint_names, bounds.held, strict=True) if held],
+        "max_abs": [[float(x) for x in row] for row in referred.max_abs],
+        "min": [[float(x) for x in row] for row in referred.min],
+        "max": [[float(x) for x in row] for row in referred.max],
+        "largest_gap": float(gap.max(initial=0.0)),
+    }
+
+
+def _bounds(s: dict) -> list:
+    """Table 1 over the whole box of joint limits, and how much of each axis' range the trajectory uses."""
+    if "bounds" not in s:
+        return []
+    b, names, d = s["bounds"], s["joint_names"], s["diagonal"]
+    n = len(names)
+    scale = float(np.abs(np.array(b["max_abs"])).max())
+    symbol = "h_a" if b["frame"] == "paper" else "h"
+    rows = [[str(i + 1)] + ["" if (b["frame"] != "paper" and j < i) else _small(b["max_abs"][i][j], scale) for j in range(n)]
+            for i in range(n)]
+    held = f"; H does not depend on {', '.join(b['held'])}, held fixed" if b["held"] else ""
+    span = [b["max"][i][i] - b["min"][i][i] for i in range(n)]
+    used = [[_label(i, names), fmt(d["min"][i]), fmt(d["max"][i]), fmt(b["min"][i][i]), fmt(b["max"][i][i]),
+             "-" if span[i] <= ZERO * scale else f"{(d['max'][i] - d['min'][i]) / span[i]:.0%}", s["units"][i][i]]
+            for i in range(n)]
+    return [
+        ("h2", "Bounds over the workspace"),
+        ("p", f"Over the whole box of joint limits, not only this trajectory: {b['samples']} Sobol points, then local "
+              f"refinement of every extreme{held}. Each value is reached in the box, so the true range is at least this "
+              f"wide; refinement moved a sampled extreme by at most {b['largest_gap']:.2%} of its range (docs/bounds.md)."),
+        ("table", [f"max |{symbol}ij|", *[str(j + 1) for j in range(n)]], rows),
+        ("table", ["axis", "trajectory min", "trajectory max", "workspace min", "workspace max", "range used", "unit"], used),
+    ]
+
+
 def report_blocks(s: dict) -> list:
     """The report's content as blocks: ``("h1"|"h2"|"p", text)``, ``("table", header, rows)``, ``("img", file, caption)``."""
     t = s["trajectory"]
@@ -158,7 +201,7 @@ def report_blocks(s: dict) -> list:
              f"samples over {t['duration_s']:.6g} s (period {1e3 * t['period_s']:.4g} ms; velocities {t['derivatives']}). "
              f"Inertia backend {s['method']}.")
     return [("h1", f"Inertial coupling report: {s['robot']}"), ("p", intro),
-            *_table1(s), *_variation(s), *_couplings(s), *_models(s), *_poles(s)]
+            *_table1(s), *_variation(s), *_bounds(s), *_couplings(s), *_models(s), *_poles(s)]
 
 
 def render_markdown(blocks: list) -> str:
@@ -261,13 +304,19 @@ def write_report(path: Path, report: Report) -> None:
 
 
 def build_report(
-    study, *, frame: str = "paper", bandwidth: float, damping: float, controller: str = "pd", integral_ratio: float = 1.0
+    study, *, frame: str = "paper", bandwidth: float, damping: float, controller: str = "pd", integral_ratio: float = 1.0,
+    bounds=None,
 ) -> Report:
-    """The whole report of a coupling study; Table 1 and the time plots in ``frame``."""
+    """The whole report of a coupling study; Table 1 and the time plots in ``frame``.
+
+    ``bounds``, link-frame workspace bounds of the same robot, add the section on them.
+    """
     from inertia_study.control.summary import coupling_summary, pole_loci, report_tuning
 
     tuning = report_tuning(study, bandwidth=bandwidth, damping=damping, controller=controller, integral_ratio=integral_ratio)
     summary = coupling_summary(study, frame=frame, tuning=tuning)
+    if bounds is not None:
+        summary["bounds"] = bounds_entry(bounds, frame, list(study.robot.joint_names), study.robot.drives)
     labels = [str(i + 1) for i in range(study.robot.n)]
     scale = study.robot.drives.scale(frame)
     images = figures(summary, study.envelope, scale, pole_loci(study, *tuning), labels)
