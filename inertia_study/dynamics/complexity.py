@@ -36,6 +36,16 @@ class Formula:
     products: Callable[[int], float]
     additions: Callable[[int], float]
 
+    def applies(self, N: int) -> bool:
+        """Whether ``N`` joints is inside the formula's range of validity.
+
+        The papers fit their counts to chains of several joints and state no lower bound;
+        extrapolated to small N some give zero or negative counts (Mata et al.: -18 products
+        at N = 1; Gehlot & Alsina's central path: 0 at N = 1), which no algorithm achieves.
+        So a formula applies where it counts at least one product and one addition.
+        """
+        return self.products(N) > 0 and self.additions(N) > 0
+
 
 PUBLISHED = {
     "inverse-path": Formula("Gehlot & Alsina Table 1: 39N^2-42N+27, 33N^2-36N+21",
@@ -122,6 +132,7 @@ class CountRow:
 
     joints: int
     values: dict[str, tuple[float, float]]
+    outside: frozenset[str] = frozenset()  # published columns whose formula does not apply at this N
 
 
 COLUMNS = (  # (label, kind, method); kind: paper (published formula), recursion or total (counted)
@@ -142,7 +153,8 @@ COLUMNS = (  # (label, kind, method); kind: paper (published formula), recursion
 )
 LEGEND = ("IP inverse-path, CP central-path (Gehlot & Alsina), WO Walker & Orin, UA unit-acceleration, "
           "CL composite-link (Khalil), CRBA-b crba-batched, AM Angeles & Ma, Mata Mata et al.; "
-          "paper = published formula, rec = the recursion given the link transforms, total = all of one sample")
+          "paper = published formula, rec = the recursion given the link transforms, total = all of one sample; "
+          "n/a = outside the published formula's range (it gives no positive count at this N)")
 
 
 def generic_counts(max_joints: int = 20, *, symbolic_joints: int = 5, seed: int = 0) -> list[CountRow]:
@@ -156,14 +168,17 @@ def generic_counts(max_joints: int = 20, *, symbolic_joints: int = 5, seed: int 
         model, q = generic_chain(N, seed=seed), sample_configuration(N, seed=seed)
         counted = {m: count_backend(m, model, q) for m in {c[2] for c in COLUMNS if c[1] != "paper"}
                    if m != "symbolic" or N <= symbolic_joints}
-        values = {}
+        values, outside = {}, set()
         for label, kind, method in COLUMNS:
             if kind == "paper":
-                values[label] = (PUBLISHED[method].products(N), PUBLISHED[method].additions(N))
+                if PUBLISHED[method].applies(N):
+                    values[label] = (PUBLISHED[method].products(N), PUBLISHED[method].additions(N))
+                else:
+                    outside.add(label)
             elif (ops := counted.get(method)) is not None:
                 tally = ops.stages["recursion"] if kind == "recursion" else ops.total
                 values[label] = (tally.mul, tally.add)
-        rows.append(CountRow(N, values))
+        rows.append(CountRow(N, values, frozenset(outside)))
     return rows
 
 
