@@ -111,8 +111,8 @@ def test_bad_inputs(tmp_path, write):
     assert_one_line_error(run("analyze", "--drives", drives), "drives.yaml:2:", "'A7'")
     broken = write("broken.yaml", "name: [\n")
     assert_one_line_error(run("analyze", "--robot", broken), "broken.yaml:", "invalid YAML")
-    assert_one_line_error(run("analyze", "-o", tmp_path / "missing" / "out.txt"), "does not exist")
-    assert not (tmp_path / "missing").exists()
+    (tmp_path / "plain").write_text("a file, not a folder")
+    assert_one_line_error(run("analyze", "-o", tmp_path / "plain" / "out.txt"), "plain is a file")
 
 
 def test_bad_option_values():

@@ -13,6 +13,7 @@ from inertia_study.io.writers.outputs import (
     atomic_folder,
     atomic_path,
     atomic_stream,
+    check_output,
     current_umask,
     write_text_atomic,
 )
@@ -58,10 +59,19 @@ def test_an_error_in_the_block_leaves_nothing_and_keeps_the_old_file(tmp_path):
     assert path.read_text() == "old" and leftovers(tmp_path) == []
 
 
-def test_missing_folder_is_one_output_error(tmp_path):
-    with pytest.raises(OutputError, match="does not exist"):
-        write_text_atomic(tmp_path / "no" / "x.txt", "x")
-    with pytest.raises(OutputError, match="cannot write"), atomic_path(tmp_path / "no" / "x.so"):
+def test_missing_folders_are_created(tmp_path):
+    write_text_atomic(tmp_path / "no" / "such" / "x.txt", "x")
+    assert (tmp_path / "no" / "such" / "x.txt").read_text() == "x"
+    with atomic_path(tmp_path / "new" / "x.so") as partial:
+        partial.write_bytes(b"so")
+    assert (tmp_path / "new" / "x.so").read_bytes() == b"so" and leftovers(tmp_path / "new") == []
+
+
+def test_a_file_where_a_folder_should_be_is_one_output_error(tmp_path):
+    (tmp_path / "file").write_text("not a folder")
+    with pytest.raises(OutputError, match="file is a file"):
+        check_output(tmp_path / "file" / "sub" / "x.txt")
+    with pytest.raises(OutputError, match="cannot write"), atomic_path(tmp_path / "file" / "x.so"):
         pass
 
 

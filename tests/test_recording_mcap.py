@@ -318,10 +318,10 @@ def analyze(*args):
     return run("analyze", *args)
 
 
-def test_output_directory_missing(tmp_path):
-    out = tmp_path / "missing" / "run.mcap"
-    assert_one_line_error(analyze("--mcap", out), str(out), "does not exist")
-    assert not out.parent.exists()
+def test_output_directory_is_a_file(tmp_path):
+    (tmp_path / "plain").write_text("a file, not a folder")
+    out = tmp_path / "plain" / "run.mcap"
+    assert_one_line_error(analyze("--mcap", out), str(out), "plain is a file")
 
 
 def test_output_directory_not_writable(tmp_path):

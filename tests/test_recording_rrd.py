@@ -286,9 +286,10 @@ def test_existing_rrd_needs_force(tmp_path):
     assert out.read_bytes() == b"keep me"
 
 
-def test_missing_rrd_directory(tmp_path):
+def test_rrd_directory_that_is_a_file(tmp_path):
+    (tmp_path / "no").write_text("a file, not a folder")
     out = tmp_path / "no" / "run.rrd"
-    assert_one_line_error(run("analyze", "--rrd", str(out)), "does not exist")
+    assert_one_line_error(run("analyze", "--rrd", str(out)), "no is a file")
 
 
 def test_joint_axes_of_every_pinocchio_joint_kind():

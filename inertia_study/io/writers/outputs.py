@@ -34,15 +34,18 @@ PARTIAL_SUFFIX = ".partial"
 def check_output(path: Path, *, inputs: Iterable[Path | str | None] = (), force: bool = False) -> Path:
     """Raise :class:`OutputError` unless ``path`` can be written; return it resolved.
 
-    Refused: a missing or unwritable directory, a directory as the path, an existing file
-    without ``force``, and a path equal to one of ``inputs`` (even with ``force``).
+    A missing output folder is fine: the writers create it (and its parents) when they start
+    writing, if the nearest folder that exists is writable. Refused: an unwritable folder, a
+    file where a folder should be, a directory as the path, an existing file without
+    ``force``, and a path equal to one of ``inputs`` (even with ``force``).
     """
     path = Path(path)
     folder = _folder(path)
-    if not folder.is_dir():
-        raise OutputError(f"{path}: output directory {folder} does not exist")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise OutputError(f"{path}: output directory {folder} is not writable")
+    existing = nearest_existing(folder)
+    if not existing.is_dir():
+        raise OutputError(f"{path}: cannot create the output folder {folder}: {existing} is a file")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise OutputError(f"{path}: output directory {existing} is not writable")
     resolved = path.resolve()
     for source in inputs:
         if source is not None and Path(source).exists() and Path(source).resolve() == resolved:
@@ -52,6 +55,26 @@ def check_output(path: Path, *, inputs: Iterable[Path | str | None] = (), force:
     if path.exists() and not force:
         raise OutputError(f"{path}: already exists (use {{force}} to overwrite)", parameters=("force",))
     return resolved
+
+
+def nearest_existing(folder: Path) -> Path:
+    """``folder`` or the closest of its parents that exists."""
+    folder = Path(folder)
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    return folder
+
+
+def make_folder(path: Path) -> Path:
+    """Create the folder that ``path`` goes into (and its parents); return it.
+
+    Raises:
+        OSError: it cannot be created (the callers turn it into an :class:`OutputError`).
+
+    """
+    folder = _folder(Path(path))
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
 
 
 def write_error(path: Path, err: OSError) -> OutputError:
@@ -75,8 +98,8 @@ def _folder(path: Path) -> Path:
 
 
 def _partial_file(path: Path) -> tuple[int, Path]:
-    """A new, empty partial file beside ``path``: its descriptor and name."""
-    handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=PARTIAL_SUFFIX, dir=_folder(path))
+    """A new, empty partial file beside ``path`` (its folder created if need be): its descriptor and name."""
+    handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=PARTIAL_SUFFIX, dir=make_folder(path))
     return handle, Path(name)
 
 
@@ -213,7 +236,7 @@ def atomic_folder(path: Path) -> Iterator[Path]:
     """
     path = Path(path)
     try:
-        partial = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=PARTIAL_SUFFIX, dir=_folder(path)))
+        partial = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=PARTIAL_SUFFIX, dir=make_folder(path)))
     except OSError as err:
         raise write_error(path, err) from err
     old: Path | None = None
@@ -243,7 +266,7 @@ def write_text_atomic(path: Path, text: str) -> None:
     """Write ``text`` to ``path``; on any failure no file is left under ``path``.
 
     Raises:
-        OutputError: the folder is missing or not writable, or the write fails.
+        OutputError: the folder cannot be created or written, or the write fails.
 
     """
     check_output(path, force=True)
