@@ -107,7 +107,7 @@ def test_subset_in_any_order_extra_joints_and_fix(tmp_path):
     names = ("extra_b", "j3", "j1", "extra_a")
     messages = [(T0 + k * 10**7, T0 + k * 10**7, joint_state(T0 + k * 10**7, names, [9, q[k, 2], q[k, 0], 8])) for k in range(50)]
     path = write_bag(tmp_path / "b.mcap", messages)
-    with pytest.raises(TrajectoryError, match=r"model joint\(s\) j2 never appear.*--fix"):
+    with pytest.raises(TrajectoryError, match=r"model joint\(s\) j2 never appear.*give fix JOINT=VALUE"):
         read(path)
     tr = read(path, fix={"j2": 0.25})
     np.testing.assert_array_equal(tr.q[:, 0], q[:, 0])

@@ -54,7 +54,7 @@ def test_generate_csv_reads_back_exactly(tmp_path, program, rl15):
     out = tmp_path / "prog.csv"
     result = run("trajectory", "generate", program, "-o", out)
     assert result.exit_code == 0, result.output
-    assert "leading axis A1, scurve" in result.stdout and f"wrote {out}" in result.stdout
+    assert "leading axis A1, scurve" in result.stdout and f"wrote {out} (" in result.stderr
     expected = generated(program, rl15)
     back = read_csv_trajectory(out, rl15.joint_names)
     for name in ("t", "q", "qd", "qdd"):
@@ -192,7 +192,8 @@ def test_bad_period(tmp_path, period):
 
 def test_bad_outputs(tmp_path, program):
     assert_one_line_error(run("trajectory", "generate", program, "-o", tmp_path / "x.txt"), "unsupported output format '.txt'")
-    assert_one_line_error(run("trajectory", "generate", program, "-o", tmp_path / "no" / "x.csv"), "cannot write")
+    (tmp_path / "plain").write_text("a file, not a folder")
+    assert_one_line_error(run("trajectory", "generate", program, "-o", tmp_path / "plain" / "x.csv"), "cannot write")
     assert_one_line_error(run("trajectory", "generate", tmp_path / "none.yaml", "-o", tmp_path / "x.csv"), "no such program file")
 
 

@@ -11,7 +11,9 @@ import typer
 
 from inertia_study.analysis.statistics import ElementStats, study_inertia
 from inertia_study.cli import app, user_errors, warn
+from inertia_study.cli.console import Progress, wrote
 from inertia_study.cli.trajectory_options import (
+    Base,
     End,
     Fix,
     Resample,
@@ -66,6 +68,7 @@ def analyze(
     resample: Resample = None,
     start: Start = None,
     end: End = None,
+    base: Base = "auto",
 ) -> None:
     """Tabulate max |h| of every inertia-matrix element along a trajectory (the RL15 paper's Table 1).
 
@@ -76,15 +79,23 @@ def analyze(
     if output is not None:
         check_output(output, force=True)
     options = trajectory_options(topic, fix, time, resample, start, end)
-    robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits)
+    robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits, base=base)
     recording = rrd or mcap  # the one the viewer opens
-    if recording is None:
-        if spawn:
-            raise typer.BadParameter("needs --rrd or --mcap", param_hint="--spawn")
-        link_stats = study_inertia(robot, trajectory, method=method)
-    else:
-        link_stats = record_study(robot, trajectory, trajectory_file, drives, frame=frame, method=method, mcap=mcap,
-                                  rrd=rrd, force=force, command=command_line(ctx))
+    if recording is None and spawn:
+        raise typer.BadParameter("needs --rrd or --mcap", param_hint="--spawn")
+    with Progress().stage("inertia matrices", total=trajectory.samples) as advance:
+        counter = chunk_counter(advance)
+        if recording is None:
+            link_stats = study_inertia(robot, trajectory, method=method, sinks=[counter])
+        else:
+            link_stats = record_study(robot, trajectory, trajectory_file, drives, frame=frame, method=method, mcap=mcap,
+                                      rrd=rrd, force=force, command=command_line(ctx), sinks=[counter])
+    if recording is not None:
+        from inertia_study.io.writers.foxglove_layout import layout_path
+
+        for path in (mcap, layout_path(mcap) if mcap is not None else None, rrd):
+            if path is not None:
+                wrote(path)
         if spawn:
             from inertia_study.io.viewer import open_viewer
 
@@ -97,6 +108,16 @@ def analyze(
         print(text)
     else:
         write_text_atomic(output, text + "\n")
+        wrote(output)
+
+
+def chunk_counter(advance):
+    """A study sink that reports each chunk's samples to ``advance``."""
+
+    def sink(samples: slice, H) -> None:
+        advance(samples.stop - samples.start)
+
+    return sink
 
 
 def command_line(ctx: typer.Context) -> str:
@@ -107,14 +128,18 @@ def command_line(ctx: typer.Context) -> str:
     for param in ctx.command.params:
         value = ctx.params.get(param.name)
         flag = max(param.opts, key=len)
-        if value is None or value is False:
+        if value is None or value is False or value == []:
             continue
-        words += [flag] if value is True else [flag, str(value)]
+        if isinstance(value, list | tuple):
+            for item in value:
+                words += [flag, str(item)]
+        else:
+            words += [flag] if value is True else [flag, str(value)]
     return shlex.join(words)
 
 
 def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: str, method: str,
-                 mcap: Path | None, rrd: Path | None, force: bool, command: str) -> ElementStats:
+                 mcap: Path | None, rrd: Path | None, force: bool, command: str, sinks=()) -> ElementStats:
     """The study with its recordings written by the study's sinks."""
     from inertia_study.io.writers.recordings import (
         check_recordings,
@@ -127,8 +152,8 @@ def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: s
     metadata = run_metadata(robot, trajectory, trajectory_path=path, frame=frame, method=method,
                             frame_meanings=FRAME_MEANING, command_line=command)
     with open_recordings(robot, trajectory, mcap=mcap, rrd=rrd, frame=frame, metadata=metadata,
-                         attachments=recording_attachments(robot, path)) as sinks:
-        return study_inertia(robot, trajectory, method=method, sinks=sinks)
+                         attachments=recording_attachments(robot, path)) as writers:
+        return study_inertia(robot, trajectory, method=method, sinks=[*writers, *sinks])
 
 
 def matrix_list(values: np.ndarray) -> list[list[float]]:

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from inertia_study.cli import FLAGS, app, user_errors
+from inertia_study.cli.trajectory_options import Base
 from inertia_study.dynamics.backends import BACKENDS
 
 
@@ -27,14 +28,17 @@ def methods(
     samples: Annotated[int, typer.Option(min=1, help="Samples of the timed trajectory (random configurations).")] = 100_000,
     method: Annotated[list[str] | None, typer.Option(help="Only these backends (repeat the option).")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a table.")] = False,
+    base: Base = "auto",
 ) -> None:
     """Per backend: agreement with CRBA, products and additions per sample, time per sample."""
     from inertia_study.dynamics.methods import compare_methods
     from inertia_study.io.readers.robots import load_robot
     from inertia_study.io.tables import table
 
-    robot = load_robot(robot_spec)
-    reports = compare_methods(robot, samples=samples, methods=check_methods(method))
+    robot = load_robot(robot_spec, base=base)
+    from inertia_study.cli.console import Progress
+
+    reports = compare_methods(robot, samples=samples, methods=check_methods(method), progress=Progress())
     if json_out:
         print(json.dumps({"robot": robot.name, "joints": robot.n, "samples": samples,
                           "methods": [report_dict(r) for r in reports]}, indent=1))
@@ -89,7 +93,8 @@ def op_counts(
     labels = [label for label, _, _ in COLUMNS]
     for k, what in enumerate(("Products", "Additions")):
         print(f"{what} per inertia matrix, generic all-revolute chains (paper = published formula)")
-        body = [[str(r.joints)] + [fmt_count(r.values.get(label), k) for label in labels] for r in rows]
+        body = [[str(r.joints)] + ["n/a" if label in r.outside else fmt_count(r.values.get(label), k) for label in labels]
+                for r in rows]
         print(table(["N", *labels], body))
         print()
     print(LEGEND)
@@ -98,7 +103,8 @@ def op_counts(
     cp = {r.joints: r.values["CP total"] for r in rows}
     for k, what in enumerate(("products", "additions")):
         at = crossover({N: v[k] for N, v in ip.items()}, {N: v[k] for N, v in cp.items()})
-        print(f"central-path cheaper than inverse-path in {what} from N = {at} (paper: above twelve joints)")
+        when = f"from N = {at}" if at is not None else f"nowhere in N = 1..{max_joints}"
+        print(f"central-path cheaper than inverse-path in {what} {when} (paper: above twelve joints)")
     print()
     print(f"Closed form (symbolic) for the VIBRAN Table 1 robot (published: {VIBRAN_PUBLISHED[0]} products, "
           f"{VIBRAN_PUBLISHED[1]} sums)")

@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Annotated
 
 import numpy as np
 import typer
 
-from inertia_study.cli import app, user_errors
+from inertia_study.cli import app, user_errors, warn
+from inertia_study.cli.console import wrote
 from inertia_study.cli.trajectory_options import (
+    Base,
     End,
     Fix,
     Resample,
@@ -17,7 +20,7 @@ from inertia_study.cli.trajectory_options import (
     Time,
     Topic,
     load_inputs,
-    robot_for,
+    robot_choice,
     trajectory_options,
 )
 from inertia_study.errors import OutputError, ProgramError
@@ -43,6 +46,7 @@ def generate(
     robot_spec: RobotOption = None,
     drives: DrivesOption = None,
     topic: Annotated[str, typer.Option(help="MCAP topic to write.")] = "/joint_states",
+    base: Base = "auto",
 ) -> None:
     """Run a motion program and write its trajectory (exact velocities and accelerations)."""
     from inertia_study.io.readers.program_yaml import read_program
@@ -54,16 +58,19 @@ def generate(
         raise OutputError(f"{output}: unsupported output format {output.suffix!r} (use .csv or .mcap)")
     if not program.is_file():
         raise ProgramError(f"{program}: no such program file")
-    spec = robot_for(program, robot_spec, DEFAULT_ROBOT)
-    robot = load_robot(spec, drives=drives)
+    spec, told, assumed = robot_choice(program, robot_spec, DEFAULT_ROBOT)
+    robot = load_robot(spec, drives=drives, base=base)
     result = generate_program(read_program(program, robot), robot)
     # a path is stored absolute so that the recording finds its robot from anywhere
     write_trajectory(output, result.trajectory, topic=topic, robot=str(Path(spec).resolve()) if Path(spec).suffix else spec)
     trajectory = result.trajectory
     rows = [[str(m.index), m.kind, f"{m.start:.4f}", f"{m.duration:.4f}", m.detail] for m in result.moves]
     print(table(["move", "type", "start [s]", "duration [s]", "speed set by"], rows))
-    print(f"\nwrote {output}: {trajectory.samples} samples, {trajectory.duration:.6g} s, "
+    print(f"\n{trajectory.samples} samples, {trajectory.duration:.6g} s, "
           f"period {trajectory.period * 1e3:.4g} ms, robot {robot.name}")
+    if assumed and told:
+        warn(told)
+    wrote(output)
 
 
 @trajectory_app.command()
@@ -78,12 +85,43 @@ def show(
     resample: Resample = None,
     start: Start = None,
     end: End = None,
+    base: Base = "auto",
+    json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units) instead of the report.")] = False,
 ) -> None:
     """Duration, samples, period, and per-axis ranges of q, qd and qdd against the limits."""
     options = trajectory_options(topic, fix, time, resample, start, end)
-    robot, trajectory = load_inputs(robot_spec, file, drives, options, check_limits=False)  # the table shows them
+    robot, trajectory = load_inputs(robot_spec, file, drives, options, check_limits=False, base=base)  # the table shows them
     velocity, acceleration = axis_limits_for(file, robot)
-    print(describe(robot, trajectory, velocity, acceleration))
+    if json_out:
+        print(json.dumps(trajectory_dict(robot, trajectory, velocity, acceleration), indent=1, allow_nan=False))
+    else:
+        print(describe(robot, trajectory, velocity, acceleration))
+
+
+def _number(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def trajectory_dict(robot, trajectory, velocity: np.ndarray, acceleration: np.ndarray) -> dict:
+    """What ``trajectory show`` reports, as one JSON-ready object (SI units: s, rad or m; null: no limit)."""
+    steps = np.diff(trajectory.t)
+    axes = []
+    for i, name in enumerate(robot.joint_names):
+        qd, qdd = float(np.abs(trajectory.qd[:, i]).max()), float(np.abs(trajectory.qdd[:, i]).max())
+        axes.append({
+            "name": name, "type": robot.joint_types[i], "unit": "rad" if robot.joint_types[i] == "revolute" else "m",
+            "q_min": float(trajectory.q[:, i].min()), "q_max": float(trajectory.q[:, i].max()),
+            "lower": _number(robot.lower[i]), "upper": _number(robot.upper[i]),
+            "qd_max_abs": qd, "qd_limit": _number(velocity[i]),
+            "qdd_max_abs": qdd, "qdd_limit": _number(acceleration[i]),
+        })
+    return {
+        "trajectory": trajectory.source, "robot": robot.name, "robot_source": str(robot.source) if robot.source else None,
+        "joint_names": list(robot.joint_names), "samples": trajectory.samples, "duration_s": trajectory.duration,
+        "t_start_s": float(trajectory.t[0]), "t_end_s": float(trajectory.t[-1]),
+        "period_s": {"median": float(np.median(steps)), "min": float(steps.min()), "max": float(steps.max())},
+        "derivatives": trajectory.derivatives, "notes": list(trajectory.notes), "axes": axes,
+    }
 
 
 def axis_limits_for(path: Path, robot) -> tuple[np.ndarray, np.ndarray]:

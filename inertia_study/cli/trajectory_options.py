@@ -22,6 +22,9 @@ Time = Annotated[str, typer.Option("--time", help="MCAP: time from the header st
 Resample = Annotated[float | None, typer.Option(help="MCAP: interpolate onto a uniform grid of this period [s].")]
 Start = Annotated[float | None, typer.Option(help="Keep samples from this time on [s] (MCAP: t = 0 at the first message).")]
 End = Annotated[float | None, typer.Option(help="Keep samples up to this time [s].")]
+Base = Annotated[str, typer.Option(help="fixed | floating | auto: fixed unless the trajectory carries the base axes "
+                                        "(base_x .. base_rz); without a trajectory, as the description declares "
+                                        "(table-top arms so100/so101 fixed).")]
 TIME_CHOICES = ("auto", "header", "log")
 
 
@@ -52,47 +55,85 @@ def trajectory_options(topic: str | None, fix: list[str] | None, time: str, resa
     return TrajectoryOptions(topic=topic, fix=parse_fix(fix), time=time, resample=resample, start=start, end=end)
 
 
-def robot_for(trajectory_file: Path, robot_spec: str | None, default: str) -> str:
-    """The robot to load: ``--robot``, else the one a program or a recording names, else ``default``."""
-    if robot_spec is not None:
-        return robot_spec
-    from inertia_study.io.readers.program_yaml import is_program, program_robot
+def robot_for(trajectory_file: Path, robot_spec: str | None, default: str, topic: str | None = None) -> str:
+    """The robot to load: ``--robot``, else the one the file names or whose joints it carries, else ``default``."""
+    return robot_choice(trajectory_file, robot_spec, default, topic)[0]
 
-    if is_program(trajectory_file) and trajectory_file.is_file():
-        return program_robot(trajectory_file) or default
-    if trajectory_file.suffix.lower() == ".mcap" and trajectory_file.is_file():
-        from inertia_study.io.readers.jointstate_mcap import recorded_robot
 
-        return recorded_robot(trajectory_file) or default
-    return default
+def robot_choice(trajectory_file: Path, robot_spec: str | None, default: str,
+                 topic: str | None = None) -> tuple[str, str | None, bool]:
+    """``(spec, what to tell the user or None, assumed)``; ``assumed``: nothing named or matched the robot."""
+    from inertia_study.io.readers.trajectory_robot import choose_robot
+
+    choice = choose_robot(trajectory_file, robot_spec, default, topic=topic)
+    if choice.how == "default":
+        return choice.spec, f"no --robot given: assumed {choice.spec}", True
+    if choice.how == "joint names" and choice.others:  # a unique match needs no word: the output names the robot
+        return (choice.spec, f"robot {choice.spec} chosen by the joint names of {trajectory_file}, which also match "
+                f"{', '.join(choice.others)}; --robot chooses another", False)
+    return choice.spec, None, False
+
+
+def choose_base(base: str, trajectory_file: Path, topic: str | None) -> str:
+    """``--base``: ``auto`` becomes ``fixed`` or ``floating`` when the file's joints say (the base axes or not)."""
+    from inertia_study.io.readers.robot_files import check_base
+    from inertia_study.io.readers.trajectory_robot import trajectory_joint_names
+    from inertia_study.model.pinocchio_model import BASE_AXES
+
+    if check_base(base) != "auto":
+        return base
+    names = trajectory_joint_names(trajectory_file, topic)
+    if names is None:
+        return "auto"
+    return "floating" if set(BASE_AXES) <= set(names) else "fixed"
 
 
 def load_inputs(robot_spec: str | None, trajectory_file: Path, drives: Path | None,
-                options: TrajectoryOptions | None = None, *, strict_limits: bool = False, check_limits: bool = True):
+                options: TrajectoryOptions | None = None, *, strict_limits: bool = False, check_limits: bool = True,
+                base: str = "auto"):
     """The robot and the trajectory of a command; reading notes and limit violations go to stderr.
 
     Returns ``(Robot, Trajectory)``. A position outside the joint limits is a warning, or a
-    :class:`~inertia_study.errors.TrajectoryError` with ``strict_limits``.
+    :class:`~inertia_study.errors.TrajectoryError` with ``strict_limits``. ``base`` ``auto``:
+    fixed unless the trajectory carries the six base axes (a recording of a table-top arm has
+    none), as the description says when the file does not tell (a program).
     """
-    from inertia_study.cli import warn
-    from inertia_study.errors import TrajectoryError
+    from inertia_study.cli import FLAGS, fail, warn
+    from inertia_study.cli.console import Progress
+    from inertia_study.errors import InertiaStudyError, TrajectoryError
     from inertia_study.io.readers.robots import load_robot
     from inertia_study.io.readers.trajectories import load_trajectory
     from inertia_study.io.resources import DEFAULT_ROBOT
-    from inertia_study.trajectory.trajectory import limit_violations
+    from inertia_study.trajectory.trajectory import limit_excursions
 
-    robot = load_robot(robot_for(trajectory_file, robot_spec, DEFAULT_ROBOT), drives=drives)
-    trajectory = load_trajectory(trajectory_file, robot, options)
+    topic = options.topic if options is not None else None
+    spec, told, assumed = robot_choice(trajectory_file, robot_spec, DEFAULT_ROBOT, topic)
+    try:
+        robot = load_robot(spec, drives=drives, base=choose_base(base, trajectory_file, topic))
+        with Progress().stage(f"reading {trajectory_file}", unit=""):
+            trajectory = load_trajectory(trajectory_file, robot, options)
+    except InertiaStudyError as err:
+        if assumed and trajectory_file.exists():  # the file may be for another robot: say which one was tried
+            raise fail(f"{err.spelled(FLAGS)} ({told}: give --robot)") from None
+        raise
     for note in trajectory.notes:
         warn(note)
-    if not check_limits:
-        return robot, trajectory
-    for axis, k, value, bound in limit_violations(trajectory.q, robot.lower, robot.upper):
-        message = (
-            f"{trajectory_file}: joint {robot.joint_names[axis]!r} leaves its limits at sample {k} "
-            f"(t = {trajectory.t[k]:.6g} s): {value:.6g} beyond {bound:.6g}"
-        )
+    for excursion in limit_excursions(trajectory.q, robot.lower, robot.upper) if check_limits else []:
+        message = limit_message(trajectory_file, robot, trajectory, excursion)
         if strict_limits:
             raise TrajectoryError(message)
         warn(message)
+    if told:  # last: an error above stays the only line
+        warn(told)
     return robot, trajectory
+
+
+def limit_message(path: Path, robot, trajectory, e) -> str:
+    """One line: where an axis first leaves its limits, in how many samples, and by how much at most."""
+    revolute = robot.joint_types[e.axis] == "revolute"
+    unit = "rad" if revolute else "m"
+    degrees = f" = {math.degrees(e.excess):.3g} deg" if revolute else ""
+    t = trajectory.t
+    return (f"{path}: joint {robot.joint_names[e.axis]!r} leaves its limits at sample {e.first} (t = {t[e.first]:.6g} s); "
+            f"{e.samples} of {trajectory.samples} samples outside, by at most {e.excess:.3g} {unit}{degrees} "
+            f"(t = {t[e.worst]:.6g} s: {e.value:.6g} beyond {e.bound:.6g} {unit})")

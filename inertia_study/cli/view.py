@@ -19,4 +19,4 @@ def view(
     from inertia_study.io.viewer import open_viewer
 
     open_viewer(file)
-    print(f"opened {file} in the rerun viewer")
+    print(f"opened {file} in the rerun viewer (its server listens on localhost only)")

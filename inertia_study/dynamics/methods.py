@@ -19,6 +19,7 @@ from inertia_study.dynamics.complexity import count_backend
 from inertia_study.dynamics.inertia import CHUNK_SIZE
 from inertia_study.errors import InertiaStudyError
 from inertia_study.model.robot import Robot
+from inertia_study.progress import SILENT, Stages
 
 SYMBOLIC_MAX_JOINTS = 7  # beyond this the generic closed form takes minutes to derive
 
@@ -106,12 +107,18 @@ def compare_method(robot: Robot, method: str, q: np.ndarray, reference: np.ndarr
 
 
 def compare_methods(robot: Robot, *, samples: int = 100_000, check_samples: int = 1000,
-                    methods: list[str] | None = None, seed: int = 0) -> list[MethodReport]:
-    """Every backend (or ``methods``) on ``robot``: agreement with CRBA, counts, speed."""
+                    methods: list[str] | None = None, seed: int = 0, progress: Stages = SILENT) -> list[MethodReport]:
+    """Every backend (or ``methods``) on ``robot``: agreement with CRBA, counts, speed (one stage of ``progress``)."""
     q = random_configurations(robot, samples, seed=seed)
     check = random_configurations(robot, check_samples, seed=seed + 1)
     crba = make_backend(robot.model, "crba")
     size = crba.size
     reference = np.empty((check_samples, size, size))
     crba.compute(check, reference)
-    return [compare_method(robot, method, q, reference, check) for method in (methods or list(BACKENDS))]
+    chosen = methods or list(BACKENDS)
+    reports = []
+    with progress.stage("timing backends", total=len(chosen), unit="backends") as advance:
+        for method in chosen:
+            reports.append(compare_method(robot, method, q, reference, check))
+            advance(1)
+    return reports

@@ -25,6 +25,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from inertia_study.errors import JointNotFound, TrajectoryError
+from inertia_study.model.pinocchio_model import BASE_AXES
 from inertia_study.trajectory.trajectory import DERIVATIVE_HALF_WIDTH, Trajectory, make_trajectory
 
 GAP_FACTOR = 5.0  # a step longer than this many median periods is a gap
@@ -104,9 +105,12 @@ def match_names(recording: Recording, joint_names: tuple[str, ...], fix: dict[st
             raise TrajectoryError(f"{recording.source}: messages on {recording.topic} name joint {twice!r} twice")
     missing = [j for j in joint_names if j not in seen and j not in fix]
     if missing:
+        base = [j for j in missing if j in BASE_AXES]
+        hint = ("the recording has no base axes: analyse the arm fixed-base with {base=fixed}, or give "
+                "{fix} JOINT=VALUE for each") if base else "give {fix} JOINT=VALUE for each"
         raise TrajectoryError(
             f"{recording.source}: model joint(s) {', '.join(missing)} never appear on {recording.topic} "
-            f"(it has {', '.join(sorted(seen))}); give --fix JOINT=VALUE for each"
+            f"(it has {', '.join(sorted(seen))}); {hint}", parameters=("base", "fix") if base else ("fix",)
         )
     notes = []
     extra = sorted(seen - set(joint_names))

@@ -212,17 +212,45 @@ def make_trajectory(
     return Trajectory(t=t, q=q, qd=qd, qdd=qdd, joint_names=tuple(joint_names), source=source, derivatives=how)
 
 
-def limit_violations(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> list[tuple[int, int, float, float]]:
-    """``(axis, first sample, value, limit)`` for every axis that leaves its limits."""
+@dataclass(frozen=True)
+class LimitExcursion:
+    """How one axis leaves its position limits along a trajectory.
+
+    Attributes:
+        axis: the axis (0-based, model order).
+        first: the first sample outside the limits.
+        samples: how many samples are outside.
+        excess: the largest distance beyond a limit [rad or m].
+        worst: the sample of that largest distance.
+        value: the position there [rad or m].
+        bound: the limit it passes there [rad or m].
+
+    """
+
+    axis: int
+    first: int
+    samples: int
+    excess: float
+    worst: int
+    value: float
+    bound: float
+
+
+def limit_excursions(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> list[LimitExcursion]:
+    """One :class:`LimitExcursion` per axis of ``q`` ``(T, n)`` that leaves ``[lower, upper]`` ``(n,)``."""
     found = []
     for axis in range(q.shape[1]):
-        below = np.flatnonzero(q[:, axis] < lower[axis])
-        above = np.flatnonzero(q[:, axis] > upper[axis])
-        firsts = [(int(below[0]), lower[axis]) if below.size else None, (int(above[0]), upper[axis]) if above.size else None]
-        hits = [f for f in firsts if f is not None]
-        if hits:
-            k, bound = min(hits)
-            found.append((axis, k, float(q[k, axis]), float(bound)))
+        x = q[:, axis]
+        below = np.maximum(lower[axis] - x, 0.0)
+        above = np.maximum(x - upper[axis], 0.0)
+        outside = np.flatnonzero((below > 0) | (above > 0))
+        if not outside.size:
+            continue
+        excess = np.maximum(below, above)
+        worst = int(np.argmax(excess))
+        bound = lower[axis] if below[worst] > 0 else upper[axis]
+        found.append(LimitExcursion(axis, int(outside[0]), int(outside.size), float(excess[worst]), worst,
+                                    float(x[worst]), float(bound)))
     return found
 
 

@@ -47,6 +47,7 @@ from inertia_study.analysis.statistics import ElementStats, study_inertia
 from inertia_study.dynamics.backends import DEFAULT_METHOD
 from inertia_study.dynamics.inertia import CHUNK_SIZE, iter_inertia
 from inertia_study.model.robot import Robot
+from inertia_study.progress import SILENT, Stages
 from inertia_study.trajectory.trajectory import Trajectory
 
 
@@ -163,12 +164,17 @@ def study_coupling(
     options: CouplingOptions | None = None,
     method: str = DEFAULT_METHOD,
     chunk_size: int = CHUNK_SIZE,
+    progress: Stages = SILENT,
 ) -> CouplingStudy:
-    """Run both passes of the coupling study along ``trajectory``."""
+    """Run both passes of the coupling study along ``trajectory``; each pass is a stage of ``progress``."""
     options = options or CouplingOptions()
     user_blocks = check_partition(options.blocks, robot.n) if options.blocks is not None else None
     accumulator = CouplingAccumulator(trajectory.qdd)
-    elements = study_inertia(robot, trajectory, method=method, chunk_size=chunk_size, sinks=[accumulator.add])
+    with progress.stage("pass 1 of 2: statistics and couplings", total=trajectory.samples) as advance:
+        def count(samples: slice, H: np.ndarray) -> None:
+            advance(samples.stop - samples.start)
+
+        elements = study_inertia(robot, trajectory, method=method, chunk_size=chunk_size, sinks=[accumulator.add, count])
     coupling = accumulator.result()
     reference = reference_torque(robot.drives, coupling.inertial_max, kind=options.reference)
     flags = flag_couplings(coupling, reference, options.thresholds)
@@ -180,9 +186,11 @@ def study_coupling(
     models = build_models(robot.n, flags, nominal_values, partition, options.nominal)
     errors = ModelErrorAccumulator(models, trajectory.qdd)
     recorder = EnvelopeRecorder(plotted_elements(flags, options.series), trajectory.t, points=options.series_points)
-    for samples, H in iter_inertia(robot, trajectory.q, method=method, chunk_size=chunk_size):
-        errors.add(samples, H)
-        recorder.add(samples, H)
+    with progress.stage("pass 2 of 2: model errors", total=trajectory.samples) as advance:
+        for samples, H in iter_inertia(robot, trajectory.q, method=method, chunk_size=chunk_size):
+            errors.add(samples, H)
+            recorder.add(samples, H)
+            advance(samples.stop - samples.start)
     results = errors.result()
     ratio = elements.diagonal()["ratio"]
     return CouplingStudy(

@@ -14,7 +14,7 @@ from inertia_study.trajectory.trajectory import Trajectory
 
 
 def write_trajectory(path: Path, trajectory: Trajectory, *, topic: str, robot: str) -> None:
-    """Write ``trajectory`` to ``path``; an MCAP file names ``robot`` in its metadata on ``topic``.
+    """Write ``trajectory`` to ``path``, naming ``robot`` (MCAP: in its metadata, on ``topic``; CSV: a comment).
 
     Raises:
         OutputError: the file cannot be written.
@@ -27,4 +27,4 @@ def write_trajectory(path: Path, trajectory: Trajectory, *, topic: str, robot: s
     else:
         from inertia_study.io.writers.trajectory_csv import write_csv_trajectory
 
-        write_csv_trajectory(path, trajectory)
+        write_csv_trajectory(path, trajectory, robot=robot)
