@@ -118,7 +118,7 @@ def test_export_then_load_and_show(tmp_path):
     result = run("export", "--robot", "rl15", "--trajectory", DEMO, "-o", out, "--bandwidth-hz", "5", "--at", "1.0",
                  "--at", "6.5", "--dt", "0.001", "--model", "masked")
     assert result.exit_code == 0, result.output
-    assert f"wrote {out}" in result.stdout
+    assert f"wrote {out} (" in result.stderr
     model = inertia_study.load_model(out)
     assert [p.t for p in model.points] == pytest.approx([1.0, 6.5])
     assert model.dt == 0.001 and model.axes[0].sampled["min"].dt == 0.001

@@ -16,8 +16,10 @@ import numpy as np
 import typer
 
 from inertia_study.cli import app, user_errors, warn
-from inertia_study.cli.analyze import check_choice
+from inertia_study.cli.analyze import check_choice, command_line
+from inertia_study.cli.console import Progress, wrote
 from inertia_study.cli.trajectory_options import (
+    Base,
     End,
     Fix,
     Resample,
@@ -51,7 +53,7 @@ StrictLimits = Annotated[bool, typer.Option(help="Positions outside joint limits
 
 
 def run_study(robot_spec: str | None, trajectory_file: Path, drives: Path | None, method: str, strict_limits: bool,
-              reading: TrajectoryOptions, *, needs_drives: bool = False, **choices):
+              reading: TrajectoryOptions, *, needs_drives: bool = False, base: str = "auto", **choices):
     """Load the inputs, check the options and run the coupling study."""
     from inertia_study.analysis.coupling.metrics import CouplingThresholds
     from inertia_study.analysis.coupling.simplify import parse_partition
@@ -62,14 +64,14 @@ def run_study(robot_spec: str | None, trajectory_file: Path, drives: Path | None
     thresholds = CouplingThresholds(torque_share=choices.pop("torque_share"), coupling=choices.pop("coupling"))
     blocks = choices.pop("blocks")
     options = CouplingOptions(thresholds=thresholds, **choices)  # checks budget, nominal, metric, reference
-    robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, reading, strict_limits=strict_limits)
+    robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, reading, strict_limits=strict_limits, base=base)
     if needs_drives:
         require_drives(robot)
     if blocks != "auto":
         options = replace(options, blocks=parse_partition(blocks, robot.n))
     if not robot.drives.any_known:
         warn(f"robot {robot.name!r} has no drive data: r = 1, J_m = 0")
-    study = study_coupling(robot, trajectory, options=options, method=method)
+    study = study_coupling(robot, trajectory, options=options, method=method, progress=Progress())
     fallback = [name for name, basis in zip(robot.joint_names, study.reference.basis, strict=True) if basis == "inertial"]
     if fallback:
         warn(f"no {options.reference} motor torque for {', '.join(fallback)}: their torque shares and errors are "
@@ -107,6 +109,7 @@ def export(
     resample: Resample = None,
     start: Start = None,
     end: End = None,
+    base: Base = "auto",
 ) -> None:
     """Write MODEL.json: the simplified inertia model, per-axis plants and tuned controllers for python-control."""
     from inertia_study.control.export import EXPORT_FRAMES, build_export
@@ -120,18 +123,20 @@ def export(
     reading = trajectory_options(topic, fix, time, resample, start, end)
     study = run_study(robot_spec, trajectory_file, drives, method, strict_limits, reading, needs_drives=frame == "motor",
                       torque_share=torque_share, coupling=coupling, budget=budget, budget_metric=budget_on,
-                      nominal=nominal, blocks=blocks, reference=reference)
+                      nominal=nominal, blocks=blocks, reference=reference, base=base)
     export = build_export(study, frame=frame, at=at, dt=dt, bandwidth=2 * np.pi * bandwidth_hz, damping=damping,
                           controller=controller, mask=mask)
     write_model(output, export)
-    print(f"wrote {output}: {export.n} axes, {export.frame} frame, model {export.models.exported} "
+    print(f"{export.n} axes, {export.frame} frame, model {export.models.exported} "
           f"({int((export.mask.sum() - export.n) // 2)} coupling pairs kept), {len(export.samples)} operating points; "
           f"load with inertia_study.load_model({str(output)!r})")
+    wrote(output)
 
 
 @app.command("report")
 @user_errors
 def report(
+    ctx: typer.Context,
     output: Annotated[Path, typer.Option("-o", "--output", help="Report folder to write (replaced if it holds a report).")],
     robot_spec: RobotOption = None,
     trajectory_file: TrajectoryOption = DEFAULT_TRAJECTORY,
@@ -156,6 +161,7 @@ def report(
     resample: Resample = None,
     start: Start = None,
     end: End = None,
+    base: Base = "auto",
 ) -> None:
     """Coupling report: Table 1, Fig. 3-style plots, coupling flags, simplified-model errors, pole spread."""
     from inertia_study.control.tuning import check_request
@@ -166,14 +172,17 @@ def report(
     check_request(2 * np.pi * bandwidth_hz, damping, controller)
     reading = trajectory_options(topic, fix, time, resample, start, end)
     study = run_study(robot_spec, trajectory_file, drives, method, strict_limits, reading, torque_share=torque_share, coupling=coupling,
-                      budget=budget, budget_metric=budget_on, nominal=nominal, blocks=blocks, reference=reference)
-    result = build_report(study, frame=frame, bandwidth=2 * np.pi * bandwidth_hz, damping=damping, controller=controller)
+                      budget=budget, budget_metric=budget_on, nominal=nominal, blocks=blocks, reference=reference,
+                      base=base)
+    result = build_report(study, frame=frame, bandwidth=2 * np.pi * bandwidth_hz, damping=damping, controller=controller,
+                          command_line=command_line(ctx))
     write_report(output, result)
     if json_out:
         print(json.dumps(result.summary, indent=1, allow_nan=False))
     else:
         recommended = next(m for m in result.summary["models"] if m["name"] == result.summary["recommended"])
-        print(f"wrote {output}/report.md, report.html, summary.json, figures/; recommended: {recommended['label']}")
+        print(f"{output}/report.md, report.html, summary.json, figures/; recommended: {recommended['label']}")
+    wrote(output)
 
 
 @app.command("model")

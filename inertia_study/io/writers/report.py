@@ -21,7 +21,8 @@ import numpy as np
 from inertia_study.errors import OutputError
 from inertia_study.io.tables import ZERO, fmt
 from inertia_study.io.writers import report_plots
-from inertia_study.io.writers.outputs import atomic_folder
+from inertia_study.io.writers.outputs import atomic_folder, nearest_existing
+from inertia_study.version import __version__
 
 MARKER = "report.md"  # a folder holding this file is a report we may replace
 
@@ -157,7 +158,10 @@ def report_blocks(s: dict) -> list:
     intro = (f"Robot {s['robot']} ({', '.join(s['joint_names'])}); {drives}. Trajectory {t['source']}: {t['samples']} "
              f"samples over {t['duration_s']:.6g} s (period {1e3 * t['period_s']:.4g} ms; velocities {t['derivatives']}). "
              f"Inertia backend {s['method']}.")
-    return [("h1", f"Inertial coupling report: {s['robot']}"), ("p", intro),
+    run = s.get("run") or {}
+    made = f"Made by {run.get('tool', 'inertia-study')} {run.get('tool_version', '')}".rstrip()
+    made += f": {run['command_line']}" if run.get("command_line") else "."
+    return [("h1", f"Inertial coupling report: {s['robot']}"), ("p", intro), ("p", made),
             *_table1(s), *_variation(s), *_couplings(s), *_models(s), *_poles(s)]
 
 
@@ -203,25 +207,49 @@ def render_html(blocks: list, images: dict[str, bytes], title: str) -> str:
             f"<style>{style}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
 
 
+def figure_title(s: dict, what: str) -> str:
+    """``what: robot, FRAME frame, trajectory SOURCE``: every figure says what it shows."""
+    return f"{what}: {s['robot']}, {s['frame']} frame, trajectory {Path(str(s['trajectory']['source'])).name}"
+
+
 def figures(s: dict, envelope, scale: np.ndarray, loci: list, labels: list[str]) -> dict[str, bytes]:
-    """The four PNG figures of the report."""
+    """The four PNG figures of the report.
+
+    In the paper frame ``h_aij = h_ij / r_i`` differs from ``h_aji``: a coupling's panel draws
+    both (the envelope of ``h_ij``, scaled by each row's ratio).
+    """
     frame, names = s["frame"], s["joint_names"]
     symbol = "h_a" if frame == "paper" else "h"
     titles = [f"{symbol}{i + 1}{j + 1}" for i, j in envelope.elements]
     units = [s["units"][i][j] for i, j in envelope.elements]
     factor = np.array([scale[i, j] for i, j in envelope.elements])
     low, high = envelope.low * factor, envelope.high * factor
+    partner = {}
+    if frame == "paper":
+        for k, (i, j) in enumerate(envelope.elements):
+            if i != j:
+                a, b = envelope.low[:, k] * scale[j, i], envelope.high[:, k] * scale[j, i]
+                partner[k] = (np.minimum(a, b), np.maximum(a, b), f"{symbol}{j + 1}{i + 1}")
+                if s["units"][j][i] != units[k]:
+                    units[k] = f"{units[k]} / {s['units'][j][i]}"
     c = s["coupling"]
     metric = s["thresholds"]["budget_metric"]
     errors = {m["name"]: np.array([np.nan if x is None else x for x in m[f"{metric}_percent"]]) for m in s["models"]}
     marks = [{b: np.array([complex(*p) for p in a["poles"][b]]) for b in ("min", "nominal", "max")}
              for a in s["controller"]["axes"]]
     return {
-        "time-series.png": report_plots.time_series_png(envelope.t, np.minimum(low, high), np.maximum(low, high), titles, units),
-        "couplings.png": report_plots.coupling_heatmap_png(np.array(c["k_max_abs"]), np.array(c["pair_share"]),
-                                                           np.array(c["droppable"]), labels),
-        "model-errors.png": report_plots.model_errors_png(errors, labels, s["thresholds"]["error_budget"], metric),
-        "pole-spread.png": report_plots.pole_spread_png(loci, marks, [f"{i + 1} {n}" for i, n in enumerate(names)]),
+        "time-series.png": report_plots.time_series_png(
+            envelope.t, np.minimum(low, high), np.maximum(low, high), titles, units, partner=partner,
+            title=figure_title(s, "The diagonal and the largest couplings over time")),
+        "couplings.png": report_plots.coupling_heatmap_png(
+            np.array(c["k_max_abs"]), np.array(c["pair_share"]), np.array(c["droppable"]), labels,
+            title=figure_title(s, "Couplings")),
+        "model-errors.png": report_plots.model_errors_png(
+            errors, labels, s["thresholds"]["error_budget"], metric,
+            title=figure_title(s, f"{metric} torque error of the simplified models")),
+        "pole-spread.png": report_plots.pole_spread_png(
+            loci, marks, [f"{i + 1} {n}" for i, n in enumerate(names)],
+            title=figure_title(s, "Closed-loop poles over the inertia range")),
     }
 
 
@@ -243,9 +271,9 @@ def check_report_target(path: Path) -> None:
         raise OutputError(f"{path}: exists and is not a folder")
     if path.is_dir() and any(path.iterdir()) and not (path / MARKER).is_file():
         raise OutputError(f"{path}: folder exists and is not an inertia-study report (no {MARKER}); choose another -o")
-    parent = path.parent if str(path.parent) else Path(".")
+    parent = nearest_existing(path.parent if str(path.parent) else Path("."))  # missing folders are created
     if not parent.is_dir():
-        raise OutputError(f"{path}: cannot write: folder {parent} does not exist")
+        raise OutputError(f"{path}: cannot create the folder: {parent} is a file")
     if not os.access(parent, os.W_OK):
         raise OutputError(f"{path}: cannot write: folder {parent} is not writable")
 
@@ -261,13 +289,19 @@ def write_report(path: Path, report: Report) -> None:
 
 
 def build_report(
-    study, *, frame: str = "paper", bandwidth: float, damping: float, controller: str = "pd", integral_ratio: float = 1.0
+    study, *, frame: str = "paper", bandwidth: float, damping: float, controller: str = "pd", integral_ratio: float = 1.0,
+    command_line: str | None = None,
 ) -> Report:
-    """The whole report of a coupling study; Table 1 and the time plots in ``frame``."""
+    """The whole report of a coupling study; Table 1 and the time plots in ``frame``.
+
+    ``command_line``: the command that made it, shown in the report with the tool's version
+    (``summary["run"]``).
+    """
     from inertia_study.control.summary import coupling_summary, pole_loci, report_tuning
 
     tuning = report_tuning(study, bandwidth=bandwidth, damping=damping, controller=controller, integral_ratio=integral_ratio)
     summary = coupling_summary(study, frame=frame, tuning=tuning)
+    summary["run"] = {"tool": "inertia-study", "tool_version": __version__, "command_line": command_line}
     labels = [str(i + 1) for i in range(study.robot.n)]
     scale = study.robot.drives.scale(frame)
     images = figures(summary, study.envelope, scale, pole_loci(study, *tuning), labels)
