@@ -244,7 +244,8 @@ def test_run_properties_are_stored(recorded):
 def launched(monkeypatch):
     calls = []
 
-    monkeypatch.setattr(viewer, "launch", calls.append)
+    monkeypatch.setenv("DISPLAY", ":0")  # a display to open on (the viewer itself is not started)
+    monkeypatch.setattr(viewer, "launch", lambda command, **options: calls.append(command))
     return calls
 
 
@@ -253,7 +254,7 @@ def test_analyze_writes_both_and_spawns_the_viewer(tmp_path, launched):
     result = run("analyze", "--mcap", str(mcap), "--rrd", str(rrd), "--spawn")
     assert result.exit_code == 0, result.output
     assert mcap.stat().st_size > 0 and rrd.stat().st_size > 0
-    assert launched == [[sys.executable, "-m", "rerun", str(rrd)]]
+    assert launched == [[sys.executable, "-m", "rerun", "--bind", "127.0.0.1", str(rrd)]]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.layout.json", "run.mcap", "run.rrd"]
     verify = subprocess.run([sys.executable, "-m", "rerun", "rrd", "verify", str(rrd)], capture_output=True, text=True)
     assert verify.returncode == 0, verify.stderr
@@ -264,7 +265,7 @@ def test_view_opens_a_recording(tmp_path, launched):
     path.write_bytes(b"")
     result = run("view", str(path))
     assert result.exit_code == 0, result.output
-    assert launched == [[sys.executable, "-m", "rerun", str(path)]]
+    assert launched == [[sys.executable, "-m", "rerun", "--bind", "127.0.0.1", str(path)]]
     assert_one_line_error(run("view", str(tmp_path / "missing.mcap")), "missing.mcap", "no such file")
     (tmp_path / "table.txt").write_text("x")
     assert_one_line_error(run("view", str(tmp_path / "table.txt")), ".rrd", ".mcap")
