@@ -114,7 +114,7 @@ def load_inputs(robot_spec: str | None, trajectory_file: Path, drives: Path | No
             trajectory = load_trajectory(trajectory_file, robot, options)
     except InertiaStudyError as err:
         if assumed and trajectory_file.exists():  # the file may be for another robot: say which one was tried
-            raise fail(f"{err.spelled(FLAGS)} ({told}: give --robot)") from None
+            raise fail(f"{err.spelled(FLAGS)} ({told}; give --robot)") from None
         raise
     for note in trajectory.notes:
         warn(note)
