@@ -62,12 +62,6 @@ def wrote(path: Path, detail: str = "") -> None:
     print(f"wrote {what}" + (f": {detail}" if detail else ""), file=sys.stderr, flush=True)
 
 
-def note(message: str) -> None:
-    """An informational line on stderr (silenced by ``--quiet``)."""
-    if not SETTINGS.quiet:
-        print(message, file=sys.stderr, flush=True)
-
-
 def _duration(seconds: float) -> str:
     seconds = max(0.0, seconds)
     if seconds < 60:

@@ -55,14 +55,13 @@ def trajectory_options(topic: str | None, fix: list[str] | None, time: str, resa
     return TrajectoryOptions(topic=topic, fix=parse_fix(fix), time=time, resample=resample, start=start, end=end)
 
 
-def robot_for(trajectory_file: Path, robot_spec: str | None, default: str, topic: str | None = None) -> str:
-    """The robot to load: ``--robot``, else the one the file names or whose joints it carries, else ``default``."""
-    return robot_choice(trajectory_file, robot_spec, default, topic)[0]
-
-
 def robot_choice(trajectory_file: Path, robot_spec: str | None, default: str,
                  topic: str | None = None) -> tuple[str, str | None, bool]:
-    """``(spec, what to tell the user or None, assumed)``; ``assumed``: nothing named or matched the robot."""
+    """The robot to load: ``--robot``, else the one the file names or whose joints it carries, else ``default``.
+
+    Returns ``(spec, what to tell the user or None, assumed)``; ``assumed``: nothing named or
+    matched the robot.
+    """
     from inertia_study.io.readers.trajectory_robot import choose_robot
 
     choice = choose_robot(trajectory_file, robot_spec, default, topic=topic)
