@@ -34,9 +34,9 @@ def main(names: list[str]) -> None:
 
     load_robot("ur5")  # imports and first-call costs out of the way
     for name in names:
-        ours = best_of(lambda: load_robot(name))
+        ours = best_of(lambda name=name: load_robot(name))
         before = rss_mb()
-        reference = best_of(lambda: example_robot_data.load(name), repeat=1)
+        reference = best_of(lambda name=name: example_robot_data.load(name), repeat=1)
         print(f"{name:8s} load_robot {ours * 1e3:8.1f} ms   example_robot_data.load {reference * 1e3:9.1f} ms   "
               f"ratio {reference / ours:7.1f}x   peak RSS after the loader {rss_mb():.0f} MB (before {before:.0f} MB)")
 
