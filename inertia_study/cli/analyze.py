@@ -11,7 +11,9 @@ import typer
 
 from inertia_study.analysis.statistics import ElementStats, study_inertia
 from inertia_study.cli import app, user_errors, warn
+from inertia_study.cli.console import Progress, wrote
 from inertia_study.cli.trajectory_options import (
+    Base,
     End,
     Fix,
     Resample,
@@ -70,6 +72,7 @@ def analyze(
     resample: Resample = None,
     start: Start = None,
     end: End = None,
+    base: Base = "auto",
 ) -> None:
     """Tabulate max |h| of every inertia-matrix element along a trajectory (the RL15 paper's Table 1).
 
@@ -82,21 +85,28 @@ def analyze(
     options = trajectory_options(topic, fix, time, resample, start, end)
     if tool_frame is not None and not cartesian:
         raise typer.BadParameter("needs --cartesian", param_hint="--tool-frame")
-    robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits)
+    robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits, base=base)
     operational = None
     if cartesian:
         from inertia_study.analysis.cartesian import OperationalSpaceAccumulator
 
         operational = OperationalSpaceAccumulator(robot, trajectory.q, tool_frame=tool_frame)
-    sinks = [operational] if operational else []
     recording = rrd or mcap  # the one the viewer opens
-    if recording is None:
-        if spawn:
-            raise typer.BadParameter("needs --rrd or --mcap", param_hint="--spawn")
-        link_stats = study_inertia(robot, trajectory, method=method, sinks=sinks)
-    else:
-        link_stats = record_study(robot, trajectory, trajectory_file, drives, frame=frame, method=method, mcap=mcap,
-                                  rrd=rrd, force=force, command=command_line(ctx), sinks=sinks)
+    if recording is None and spawn:
+        raise typer.BadParameter("needs --rrd or --mcap", param_hint="--spawn")
+    with Progress().stage("inertia matrices", total=trajectory.samples) as advance:
+        sinks = [chunk_counter(advance), *([operational] if operational else [])]
+        if recording is None:
+            link_stats = study_inertia(robot, trajectory, method=method, sinks=sinks)
+        else:
+            link_stats = record_study(robot, trajectory, trajectory_file, drives, frame=frame, method=method, mcap=mcap,
+                                      rrd=rrd, force=force, command=command_line(ctx), sinks=sinks)
+    if recording is not None:
+        from inertia_study.io.writers.foxglove_layout import layout_path
+
+        for path in (mcap, layout_path(mcap) if mcap is not None else None, rrd):
+            if path is not None:
+                wrote(path)
         if spawn:
             from inertia_study.io.viewer import open_viewer
 
@@ -113,6 +123,16 @@ def analyze(
         print(text)
     else:
         write_text_atomic(output, text + "\n")
+        wrote(output)
+
+
+def chunk_counter(advance):
+    """A study sink that reports each chunk's samples to ``advance``."""
+
+    def sink(samples: slice, H) -> None:
+        advance(samples.stop - samples.start)
+
+    return sink
 
 
 def command_line(ctx: typer.Context) -> str:
@@ -123,9 +143,13 @@ def command_line(ctx: typer.Context) -> str:
     for param in ctx.command.params:
         value = ctx.params.get(param.name)
         flag = max(param.opts, key=len)
-        if value is None or value is False:
+        if value is None or value is False or value == []:
             continue
-        words += [flag] if value is True else [flag, str(value)]
+        if isinstance(value, list | tuple):
+            for item in value:
+                words += [flag, str(item)]
+        else:
+            words += [flag] if value is True else [flag, str(value)]
     return shlex.join(words)
 
 
