@@ -9,6 +9,13 @@ joint; its sign only says which way. With ``R = diag(r)`` and a lossless gearbox
 * inertia and viscous damping: ``J_link = R J_m R``, ``H_motor = R^-1 H R^-1``;
 * the RL15 paper's frame ``h_aij = h_ij / r_i``: motor torque per link acceleration.
 
+A gearbox of efficiency ``eta`` (0 < eta <= 1) loses power in the direction it flows: when the
+motor drives the load (motoring, link-side power ``tau qd >= 0``) the motor supplies
+``tau / (r eta)``; when the load drives the motor (braking, ``tau qd < 0``) it needs only
+``tau eta / r`` (:meth:`Drives.gearbox_input_torque`). The rotor's inertia and the motor's
+friction act on the motor side, before the gearbox, so they pass through it without loss
+(:meth:`Drives.motor_side_torque`).
+
 Frames of an inertia matrix, all elementwise scalings of H by the constant ``(n, n)`` matrix
 :meth:`Drives.scale`, so a statistic of one frame maps exactly onto the others:
 
@@ -66,6 +73,21 @@ class UnknownFrame(InertiaStudyError, ValueError):
         super().__init__(f"unknown frame {frame!r} (choose from {', '.join(FRAMES)})")
 
 
+class EfficiencyError(InertiaStudyError, ValueError):
+    """A gearbox efficiency outside (0, 1]."""
+
+    def __init__(self, efficiency: np.ndarray) -> None:
+        bad = np.asarray(efficiency, dtype=float).ravel()
+        super().__init__(f"gearbox efficiency must lie in (0, 1], found {bad.tolist()}")
+
+
+class CoulombSpeedError(InertiaStudyError, ValueError):
+    """A smoothing speed of the Coulomb friction that is not a positive number."""
+
+    def __init__(self, value: float) -> None:
+        super().__init__(f"{{coulomb_speed}} must be > 0 [rad/s], found {value!r}", parameters=("coulomb_speed",))
+
+
 @dataclass(frozen=True)
 class Drives:
     """Drive train of every axis, each field an ``(n,)`` array in joint order.
@@ -80,6 +102,8 @@ class Drives:
         coulomb: Coulomb friction magnitude, motor side [N m], 0 when unknown.
         known: whether drive data was given for the axis (else r = 1, J_m = 0).
         source: the file the data came from, if any.
+        efficiency: gearbox efficiency ``eta`` in (0, 1] [-], the same motoring and
+            braking; 1 (lossless) when unknown or when not given (``None`` becomes ones).
 
     """
 
@@ -92,6 +116,14 @@ class Drives:
     coulomb: np.ndarray
     known: np.ndarray
     source: str | None = None
+    efficiency: np.ndarray = None  # type: ignore[assignment]  # None: lossless, set in __post_init__
+
+    def __post_init__(self) -> None:
+        if self.efficiency is None:
+            object.__setattr__(self, "efficiency", np.ones(len(self.gear_ratio)))
+        efficiency = np.asarray(self.efficiency, dtype=float)
+        if efficiency.shape != np.shape(self.gear_ratio) or not np.all((efficiency > 0) & (efficiency <= 1)):
+            raise EfficiencyError(efficiency)
 
     @classmethod
     def none(cls, n: int) -> Drives:
@@ -106,6 +138,7 @@ class Drives:
             viscous=np.zeros(n),
             coulomb=np.zeros(n),
             known=np.zeros(n, dtype=bool),
+            efficiency=np.ones(n),
         )
 
     @property
@@ -143,6 +176,41 @@ class Drives:
         """Link-side torque ``(..., n)`` of the motor torque ``tau_motor`` [N m]: ``r tau_m``."""
         return tau_motor * self.gear_ratio
 
+    def gearbox_input_torque(self, tau: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Motor torque [N m] that makes the gearbox deliver the link-side torque ``tau`` at ``qd``.
+
+        ``tau / (r eta)`` while motoring (``tau qd >= 0``: power flows to the load, and a
+        standstill counts as motoring, the conservative side), ``tau eta / r`` while braking
+        (``tau qd < 0``). Shapes ``(..., n)``; with ``eta = 1`` it is :meth:`motor_torque`.
+        """
+        motoring = tau * qd >= 0.0
+        factor = np.where(motoring, 1.0 / self.efficiency, self.efficiency)
+        return tau * factor / self.gear_ratio
+
+    def motor_side_torque(self, tau_load: np.ndarray, tau_motor_side: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Motor torque [N m] for a link-side torque split into what crosses the gearbox and what does not.
+
+        ``tau_load`` ``(..., n)`` [N m, link side] is delivered through the gearbox
+        (:meth:`gearbox_input_torque`); ``tau_motor_side`` ``(..., n)`` is a motor-side torque
+        (rotor inertia, motor friction) already referred to the link side, taken back without
+        loss (:meth:`motor_torque`).
+        """
+        return self.gearbox_input_torque(tau_load, qd) + self.motor_torque(tau_motor_side)
+
+    def friction_torque(self, qd: np.ndarray, *, coulomb_speed: float) -> np.ndarray:
+        """Link-side friction torque ``(..., n)`` [N m] of the motor-side friction at joint speeds ``qd``.
+
+        On the motor side ``b w_m + c tanh(qd / v_eps) sign(r)``, with ``w_m = r qd``, the
+        viscous ``b`` and Coulomb ``c`` coefficients of the drive data and a smooth sign whose
+        width ``v_eps = coulomb_speed`` [rad/s or m/s, joint side] keeps the torque continuous
+        through zero speed (``tanh`` is 0.76 at ``qd = v_eps``, 0.9999 at ``5 v_eps``); referred
+        to the link side without loss: ``r`` times it, i.e. ``b r^2 qd + |r| c tanh(qd / v_eps)``.
+        """
+        if not (np.isfinite(coulomb_speed) and coulomb_speed > 0):
+            raise CoulombSpeedError(coulomb_speed)
+        smooth_sign = np.tanh(qd / coulomb_speed) * np.sign(self.gear_ratio)
+        return self.link_torque(self.viscous * self.motor_speed(qd) + self.coulomb * smooth_sign)
+
     def motor_speed(self, qd: np.ndarray) -> np.ndarray:
         """Motor speed [rad/s] of the joint speed ``qd`` ``(..., n)``: ``r qd``."""
         return qd * self.gear_ratio
@@ -176,4 +244,5 @@ class Drives:
             "max_speed": float(self.max_speed[i]),
             "viscous": float(self.viscous[i]),
             "coulomb": float(self.coulomb[i]),
+            "efficiency": float(self.efficiency[i]),
         }

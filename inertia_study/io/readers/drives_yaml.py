@@ -10,7 +10,8 @@ An overlay (``--drives FILE``) gives drive trains for robots whose description h
 Fields of one drive, all on the motor side of the gearbox:
 ``gear_ratio`` [-] (motor angle / joint angle, signed, not 0), ``rotor_inertia`` [kg m^2],
 ``rated_torque`` and ``max_torque`` [N m], ``max_speed_rpm`` [rev/min], ``viscous``
-[N m s/rad] and ``coulomb`` [N m] friction.
+[N m s/rad] and ``coulomb`` [N m] friction; and the gearbox ``efficiency`` in (0, 1] [-]
+(default 1, lossless).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ DRIVE_FIELDS = {
     "max_speed_rpm",
     "viscous",
     "coulomb",
+    "efficiency",
     "note",
 }
 
@@ -50,6 +52,7 @@ def parse_drive(block: Mapping, joint: str) -> dict[str, float]:
         "max_speed": block.number("max_speed_rpm", np.nan) * RPM,
         "viscous": block.number("viscous", 0.0),
         "coulomb": block.number("coulomb", 0.0),
+        "efficiency": block.number("efficiency", 1.0),
     }
     for key, label in (
         ("rotor_inertia", "rotor_inertia"),
@@ -65,6 +68,8 @@ def parse_drive(block: Mapping, joint: str) -> dict[str, float]:
     ):
         if values[key] <= 0:
             raise block.fail(label, f"{label} of joint {joint!r} must be > 0, found {block[label]}")
+    if not 0.0 < values["efficiency"] <= 1.0:
+        raise block.fail("efficiency", f"efficiency of joint {joint!r} must lie in (0, 1], found {block['efficiency']}")
     return values
 
 
@@ -75,7 +80,7 @@ def drives_from_blocks(
     base = Drives.none(len(joint_names))
     arrays = {name: getattr(base, name).copy() for name in (
         "gear_ratio", "rotor_inertia", "rated_torque", "max_torque",
-        "max_speed", "viscous", "coulomb", "known",
+        "max_speed", "viscous", "coulomb", "known", "efficiency",
     )}
     for i, joint in enumerate(joint_names):
         values = blocks.get(joint)
