@@ -3,7 +3,8 @@
 Two streaming passes over the trajectory, each holding one chunk of H in memory:
 
 1. :func:`inertia_study.analysis.statistics.study_inertia` with a :class:`~inertia_study.analysis.coupling.metrics.CouplingAccumulator`
-   sink: element statistics, normalised couplings, coupling torques;
+   sink: element statistics, normalised couplings, coupling torques; and, for a fixed base, a
+   :class:`~inertia_study.analysis.torques.TorqueSink`: the joint torques and their parts;
 2. the simplified models built from pass 1 (flags, nominal diagonal, blocks) and their
    torque errors, plus the envelope of the plotted elements.
 """
@@ -43,9 +44,11 @@ from inertia_study.analysis.coupling.simplify import (
     masked_model,
     recommend,
 )
-from inertia_study.analysis.statistics import ElementStats, study_inertia
+from inertia_study.analysis.statistics import ChunkSink, ElementStats, study_inertia
+from inertia_study.analysis.torques import TorqueSink, TorqueStats
 from inertia_study.dynamics.backends import DEFAULT_METHOD
 from inertia_study.dynamics.inertia import CHUNK_SIZE, iter_inertia
+from inertia_study.dynamics.torque import Loads
 from inertia_study.model.robot import Robot
 from inertia_study.trajectory.trajectory import Trajectory
 
@@ -107,6 +110,7 @@ class CouplingStudy:
         recommended: the name of the simplest model within the budget.
         options: the options used.
         envelope: the recorded time series (None when ``series`` is 0 and no diagonal kept).
+        torques: the joint torques along the trajectory (None for a floating base).
 
     """
 
@@ -124,6 +128,7 @@ class CouplingStudy:
     recommended: str
     options: CouplingOptions
     envelope: Envelope | None
+    torques: TorqueStats | None = None
 
     def model(self, name: str) -> SimplifiedModel:
         """The simplified model called ``name``."""
@@ -163,12 +168,18 @@ def study_coupling(
     options: CouplingOptions | None = None,
     method: str = DEFAULT_METHOD,
     chunk_size: int = CHUNK_SIZE,
+    loads: Loads | None = None,
 ) -> CouplingStudy:
-    """Run both passes of the coupling study along ``trajectory``."""
+    """Run both passes of the coupling study along ``trajectory`` (torques under ``loads`` too, fixed base only)."""
     options = options or CouplingOptions()
     user_blocks = check_partition(options.blocks, robot.n) if options.blocks is not None else None
     accumulator = CouplingAccumulator(trajectory.qdd)
-    elements = study_inertia(robot, trajectory, method=method, chunk_size=chunk_size, sinks=[accumulator.add])
+    # a floating base gets torques only when asked for (and TorqueModel refuses them)
+    torque_sink = TorqueSink(robot, trajectory, loads) if loads is not None or not robot.base_dofs else None
+    sinks: list[ChunkSink] = [accumulator.add]
+    if torque_sink is not None:
+        sinks.append(torque_sink)
+    elements = study_inertia(robot, trajectory, method=method, chunk_size=chunk_size, sinks=sinks)
     coupling = accumulator.result()
     reference = reference_torque(robot.drives, coupling.inertial_max, kind=options.reference)
     flags = flag_couplings(coupling, reference, options.thresholds)
@@ -200,4 +211,5 @@ def study_coupling(
         recommended=recommend(models, results, reference.values, options.budget, metric=options.budget_metric),
         options=options,
         envelope=recorder.result(),
+        torques=None if torque_sink is None else torque_sink.result(),
     )

@@ -1,0 +1,209 @@
+"""Torque statistics along a trajectory: peak and RMS per axis, link and motor side, per part.
+
+Streams :class:`~inertia_study.dynamics.torque.TorqueChunk` chunk by chunk, so memory is one
+chunk whatever the trajectory length. ``peak`` is ``max_t |x_i(t)|`` (with the sample where
+it is reached), ``rms`` is ``sqrt(mean_t x_i(t)^2)``. Motor power is ``tau_m w_m`` [W], the
+mechanical power at the motor shaft (positive while the motor drives).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from inertia_study.analysis.statistics import update_extreme
+from inertia_study.dynamics.backends import DEFAULT_METHOD
+from inertia_study.dynamics.inertia import CHUNK_SIZE, iter_inertia
+from inertia_study.dynamics.torque import PART_MEANING, PARTS, Loads, TorqueChunk, TorqueModel
+from inertia_study.model.drives import RPM
+from inertia_study.model.robot import Robot
+from inertia_study.trajectory.trajectory import Trajectory
+
+ChunkConsumer = Callable[[slice, TorqueChunk], None]
+
+
+@dataclass(frozen=True)
+class SeriesStats:
+    """Per axis, over time, of one ``(T, n)`` series.
+
+    Attributes:
+        peak: ``max_t |x_i|`` ``(n,)``.
+        argmax: the sample where the peak is reached ``(n,)``.
+        rms: ``sqrt(mean_t x_i^2)`` ``(n,)``.
+
+    """
+
+    peak: np.ndarray
+    argmax: np.ndarray
+    rms: np.ndarray
+
+
+class SeriesAccumulator:
+    """Running peak of ``|x|`` (with its sample) and sum of squares per axis."""
+
+    def __init__(self, n: int) -> None:
+        self.count = 0
+        self.peak = np.full(n, -1.0)
+        self.argmax = np.zeros(n, dtype=np.int64)
+        self.sumsq = np.zeros(n)
+
+    def add(self, samples: slice, x: np.ndarray) -> None:
+        """Fold in the chunk ``x`` ``(k, n)``, samples ``samples`` of the series."""
+        update_extreme(self.peak, self.argmax, np.abs(x), samples.start)
+        self.sumsq += np.einsum("ki,ki->i", x, x)
+        self.count += len(x)
+
+    def result(self) -> SeriesStats:
+        """The statistics of every sample added so far."""
+        return SeriesStats(peak=self.peak.copy(), argmax=self.argmax.copy(), rms=np.sqrt(self.sumsq / self.count))
+
+
+@dataclass(frozen=True)
+class TorqueStats:
+    """Torques along a trajectory, per axis.
+
+    Attributes:
+        samples: number of samples T.
+        link: the total link-side torque [N m or N].
+        motor: the motor torque [N m] (gearbox efficiency applied).
+        parts: each part of :data:`~inertia_study.dynamics.torque.PARTS`, link side.
+        motor_speed: the motor speed [rad/s].
+        power: the motor's mechanical power ``tau_m w_m`` [W].
+        gravity: ``(3,)`` the gravity used [m/s^2].
+        wrench: ``(6,)`` the tool's wrench on its environment [N, N m], world axes, or None.
+        wrench_frame: the frame at whose origin it acts, or None.
+        coulomb_speed: ``v_eps`` of the Coulomb friction's smooth sign.
+
+    """
+
+    samples: int
+    link: SeriesStats
+    motor: SeriesStats
+    parts: dict[str, SeriesStats]
+    motor_speed: SeriesStats
+    power: SeriesStats
+    gravity: np.ndarray
+    wrench: np.ndarray | None
+    wrench_frame: str | None
+    coulomb_speed: float
+
+    def share_of_required(self, torque_max: np.ndarray, torque_rms: np.ndarray) -> dict[str, np.ndarray]:
+        """Coupling torques ``(n, n)`` [N m, link side] relative to the total torque of their row axis.
+
+        ``max``: ``max_t |c_ij| / max_t |tau_i|``; ``rms``: ``RMS(c_ij) / RMS(tau_i)`` (0 where
+        axis i needs no torque at all).
+        """
+        with np.errstate(divide="ignore", invalid="ignore"):
+            peak = np.where(self.link.peak[:, None] > 0, torque_max / self.link.peak[:, None], 0.0)
+            rms = np.where(self.link.rms[:, None] > 0, torque_rms / self.link.rms[:, None], 0.0)
+        return {"max": peak, "rms": rms}
+
+
+class TorqueAccumulator:
+    """Streams :class:`TorqueChunk` into :class:`TorqueStats`."""
+
+    def __init__(self, model: TorqueModel) -> None:
+        n = model.robot.n
+        self.model = model
+        self.link = SeriesAccumulator(n)
+        self.motor = SeriesAccumulator(n)
+        self.parts = {name: SeriesAccumulator(n) for name in PARTS}
+        self.speed = SeriesAccumulator(n)
+        self.power = SeriesAccumulator(n)
+
+    def add(self, samples: slice, chunk: TorqueChunk) -> None:
+        """Fold in one chunk."""
+        self.link.add(samples, chunk.link)
+        self.motor.add(samples, chunk.motor)
+        for name in PARTS:
+            self.parts[name].add(samples, chunk.parts[name])
+        self.speed.add(samples, chunk.motor_speed)
+        self.power.add(samples, chunk.motor * chunk.motor_speed)
+
+    def result(self) -> TorqueStats:
+        """The statistics so far."""
+        model = self.model
+        return TorqueStats(
+            samples=self.link.count,
+            link=self.link.result(),
+            motor=self.motor.result(),
+            parts={name: acc.result() for name, acc in self.parts.items()},
+            motor_speed=self.speed.result(),
+            power=self.power.result(),
+            gravity=model.gravity.copy(),
+            wrench=None if model.loads.wrench is None else model.loads.wrench.copy(),
+            wrench_frame=model.wrench_frame,
+            coulomb_speed=model.loads.coulomb_speed,
+        )
+
+
+class TorqueSink:
+    """A sink of :func:`~inertia_study.analysis.statistics.study_inertia`: torques from each chunk of H.
+
+    ``sink(samples, H)`` computes the chunk's torques (H is computed once for both), folds
+    them into the statistics and hands them to ``consumers`` (writers of torque series).
+    """
+
+    def __init__(self, robot: Robot, trajectory: Trajectory, loads: Loads | None = None,
+                 consumers: Sequence[ChunkConsumer] = ()) -> None:
+        self.model = TorqueModel(robot, loads)
+        self.trajectory = trajectory
+        self.accumulator = TorqueAccumulator(self.model)
+        self.consumers = tuple(consumers)
+
+    def __call__(self, samples: slice, H: np.ndarray) -> None:
+        """Take the chunk of H ``(k, n, n)`` of ``samples``."""
+        chunk = self.model.compute(samples, H, self.trajectory)
+        self.accumulator.add(samples, chunk)
+        for consumer in self.consumers:
+            consumer(samples, chunk)
+
+    def result(self) -> TorqueStats:
+        """The torque statistics of the chunks seen."""
+        return self.accumulator.result()
+
+
+def study_torques(robot: Robot, trajectory: Trajectory, *, loads: Loads | None = None, method: str = DEFAULT_METHOD,
+                  chunk_size: int = CHUNK_SIZE) -> TorqueStats:
+    """Torque statistics along ``trajectory`` (computes H itself; see :class:`TorqueSink` to share it)."""
+    sink = TorqueSink(robot, trajectory, loads)
+    for samples, H in iter_inertia(robot, trajectory.q, method=method, chunk_size=chunk_size):
+        sink(samples, H)
+    return sink.result()
+
+
+def plain(values) -> list | float | None:
+    """Plain floats (nested lists for arrays), ``None`` for NaN and infinities (JSON-ready)."""
+    array = np.asarray(values, dtype=float)
+    if array.ndim == 0:
+        x = float(array)
+        return x if np.isfinite(x) else None
+    return [plain(v) for v in array]
+
+
+def torque_summary(stats: TorqueStats) -> dict:
+    """The ``torque`` object of ``analyze --json`` and the report (docs/torques.md lists the keys).
+
+    Per axis, N m (N for a prismatic axis): ``link`` and ``motor`` {``peak``, ``rms``,
+    ``argmax``}, ``parts`` (link side) by name, ``motor_speed`` {``peak_rpm``, ``rms_rpm``},
+    ``power`` {``peak``, ``rms``} [W], and the loads used.
+    """
+    def series(s: SeriesStats) -> dict:
+        return {"peak": plain(s.peak), "rms": plain(s.rms), "argmax": [int(k) for k in s.argmax]}
+
+    return {
+        "link": series(stats.link),
+        "motor": series(stats.motor),
+        "parts": {name: series(part) for name, part in stats.parts.items()},
+        "part_meaning": dict(PART_MEANING),
+        "motor_speed": {"peak_rpm": plain(stats.motor_speed.peak / RPM), "rms_rpm": plain(stats.motor_speed.rms / RPM)},
+        "power": {"peak": plain(stats.power.peak), "rms": plain(stats.power.rms)},
+        "gravity": plain(stats.gravity),
+        "wrench": None if stats.wrench is None else {"force": plain(stats.wrench[:3]), "moment": plain(stats.wrench[3:]),
+                                                       "frame": stats.wrench_frame, "axes": "world"},
+        "coulomb_speed": stats.coulomb_speed,
+        "sides": {"link": "torque the drive applies to its link", "motor": "torque at the motor shaft (efficiency applied)",
+                  "parts": "link"},
+    }
