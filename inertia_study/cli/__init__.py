@@ -28,17 +28,23 @@ app = typer.Typer(
 
 FLAGS = {  # library parameter names (InertiaStudyError.parameters) -> the options that set them
     "at": "--at",
+    "coulomb_speed": "--coulomb-speed",
     "drives": "--drives",
     "dt": "--dt",
     "fix": "--fix",
     "force": "--force",
     "frame": "--frame",
+    "gravity": "--gravity",
     "mask": "--model",
     "method": "--method",
+    "payload": "--payload",
+    "payload_sweep": "--payload-sweep",
     "resample": "--resample",
     "resample_period": "--resample",
     "time": "--time",
     "topic": "--topic",
+    "wrench": "--wrench",
+    "wrench_frame": "--wrench-frame",
 }
 
 

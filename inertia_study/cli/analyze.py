@@ -9,8 +9,22 @@ from typing import Annotated
 import numpy as np
 import typer
 
+from inertia_study.analysis.drive_check import check_drives
 from inertia_study.analysis.statistics import ElementStats, study_inertia
 from inertia_study.cli import app, user_errors, warn
+from inertia_study.cli.load_options import (
+    CoulombSpeed,
+    Gravity,
+    PayloadFrame,
+    PayloadOption,
+    PayloadSweep,
+    Wrench,
+    WrenchFrame,
+    loads_of,
+    payload_robot,
+    payload_summary,
+    sweep_masses,
+)
 from inertia_study.cli.trajectory_options import (
     End,
     Fix,
@@ -66,25 +80,41 @@ def analyze(
     resample: Resample = None,
     start: Start = None,
     end: End = None,
+    payload: PayloadOption = None,
+    payload_frame: PayloadFrame = None,
+    payload_sweep: PayloadSweep = None,
+    wrench: Wrench = None,
+    wrench_frame: WrenchFrame = None,
+    gravity: Gravity = None,
+    coulomb_speed: CoulombSpeed = None,
 ) -> None:
     """Tabulate max |h| of every inertia-matrix element along a trajectory (the RL15 paper's Table 1).
 
-    Also the variation of each axis' effective inertia (min, max, max/min of the diagonal).
+    Also the variation of each axis' effective inertia (min, max, max/min of the diagonal), the
+    joint torques with their parts and the drive check of every axis (docs/torques.md).
     """
+    from inertia_study.analysis.torques import TorqueSink
+
     check_choice(frame, FRAMES, "--frame")
     check_choice(method, list(BACKENDS), "--method")
     if output is not None:
         check_output(output, force=True)
     options = trajectory_options(topic, fix, time, resample, start, end)
-    robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits)
+    masses = sweep_masses(payload_sweep)
+    loads = loads_of(gravity, wrench, wrench_frame, coulomb_speed)
+    base_robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits)
+    robot, carried = payload_robot(base_robot, payload, payload_frame, payload_sweep)
+    # a floating base gets no torques unless loads ask for them (then TorqueModel refuses them)
+    torque_sink = TorqueSink(robot, trajectory, loads) if loads is not None or not robot.base_dofs else None
+    sinks = [torque_sink] if torque_sink is not None else []
     recording = rrd or mcap  # the one the viewer opens
     if recording is None:
         if spawn:
             raise typer.BadParameter("needs --rrd or --mcap", param_hint="--spawn")
-        link_stats = study_inertia(robot, trajectory, method=method)
+        link_stats = study_inertia(robot, trajectory, method=method, sinks=sinks)
     else:
         link_stats = record_study(robot, trajectory, trajectory_file, drives, frame=frame, method=method, mcap=mcap,
-                                  rrd=rrd, force=force, command=command_line(ctx))
+                                  rrd=rrd, force=force, command=command_line(ctx), sinks=sinks)
         if spawn:
             from inertia_study.io.viewer import open_viewer
 
@@ -92,7 +122,31 @@ def analyze(
     stats = link_stats.referred(robot.drives, frame)
     for note in robot.notes:
         warn(note)
-    text = json.dumps(summary(robot, trajectory, stats, method), indent=1) if json_out else report(robot, trajectory, stats)
+    torques = None if torque_sink is None else torque_sink.result()
+    checks = [] if torques is None else check_drives(robot.drives, torques, link_stats, robot.joint_names)
+    sweep = None
+    if masses is not None:
+        from inertia_study.analysis.payload_sweep import sweep_inertia
+
+        sweep = sweep_inertia(base_robot, trajectory, masses, payload=carried, frame=payload_frame, loads=loads,
+                              method=method)
+    if json_out:
+        out = summary(robot, trajectory, stats, method)
+        out.update(torque_outputs(torques, checks))
+        out["payload"] = payload_summary(carried, payload_frame, robot)
+        if sweep is not None:
+            out["payload_sweep"] = sweep_summary(sweep, robot, frame)
+        text = json.dumps(out, indent=1)
+    else:
+        described = payload_summary(carried, payload_frame, robot)
+        header = [] if described is None else [f"payload     {described['description']} in frame {described['frame']}"]
+        text = report(robot, trajectory, stats, header)
+        if torques is not None:
+            text += "\n\n" + torque_report(robot, torques, checks)
+        elif robot.base_dofs:
+            text += "\n\ntorques     not computed: a floating base's axes are not driven"
+        if sweep is not None:
+            text += "\n\n" + sweep_report(sweep, robot, frame)
     if output is None:
         print(text)
     else:
@@ -114,8 +168,8 @@ def command_line(ctx: typer.Context) -> str:
 
 
 def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: str, method: str,
-                 mcap: Path | None, rrd: Path | None, force: bool, command: str) -> ElementStats:
-    """The study with its recordings written by the study's sinks."""
+                 mcap: Path | None, rrd: Path | None, force: bool, command: str, sinks=()) -> ElementStats:
+    """The study with its recordings written by the study's sinks (and ``sinks``, called first)."""
     from inertia_study.io.writers.recordings import (
         check_recordings,
         open_recordings,
@@ -127,8 +181,8 @@ def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: s
     metadata = run_metadata(robot, trajectory, trajectory_path=path, frame=frame, method=method,
                             frame_meanings=FRAME_MEANING, command_line=command)
     with open_recordings(robot, trajectory, mcap=mcap, rrd=rrd, frame=frame, metadata=metadata,
-                         attachments=recording_attachments(robot, path)) as sinks:
-        return study_inertia(robot, trajectory, method=method, sinks=sinks)
+                         attachments=recording_attachments(robot, path)) as writers:
+        return study_inertia(robot, trajectory, method=method, sinks=[*sinks, *writers])
 
 
 def matrix_list(values: np.ndarray) -> list[list[float]]:
@@ -169,8 +223,8 @@ def summary(robot, trajectory, stats: ElementStats, method: str) -> dict:
     return out
 
 
-def report(robot, trajectory, stats: ElementStats) -> str:
-    """The tables of ``analyze``."""
+def report(robot, trajectory, stats: ElementStats, header: list[str] | None = None) -> str:
+    """The tables of ``analyze``; ``header`` lines go below the drives line."""
     labels = [str(k + 1) for k in range(robot.n)]
     units = element_units(robot, stats.frame)
     unit_set = sorted({u for row in units for u in row})
@@ -186,6 +240,7 @@ def report(robot, trajectory, stats: ElementStats) -> str:
     else:
         missing = [robot.joint_names[i] for i in range(robot.n) if not robot.drives.known[i]]
         lines.append(f"drives      {robot.drives.source}" + (f" (none for {', '.join(missing)}: r = 1, J_m = 0)" if missing else ""))
+    lines += header or []
     lines += [
         "",
         f"Maximum absolute value of each element [{', '.join(unit_set)}]",
@@ -228,3 +283,95 @@ def floating_report(robot, stats: ElementStats) -> list[str]:
 def rectangle_table(values: np.ndarray, rows: list[str], columns: list[str]) -> str:
     """A matrix with row and column labels."""
     return table(["", *columns], [[rows[i], *(fmt(x) for x in values[i])] for i in range(len(rows))])
+
+
+def torque_outputs(torques, checks) -> dict:
+    """The ``torque`` and ``drive_check`` entries of ``analyze --json`` (``null`` and ``[]`` without torques)."""
+    from inertia_study.analysis.drive_check import drive_check_summary
+    from inertia_study.analysis.torques import torque_summary
+
+    if torques is None:
+        return {"torque": None, "drive_check": []}
+    return {"torque": torque_summary(torques), "drive_check": drive_check_summary(checks)}
+
+
+def torque_report(robot, torques, checks) -> str:
+    """The torque and drive-check tables of ``analyze``."""
+    from inertia_study.analysis.drive_check import drive_check_summary
+    from inertia_study.dynamics.torque import PARTS
+
+    names = [f"{i + 1} {robot.joint_names[i]}" for i in range(robot.n)]
+    loads = [f"gravity ({', '.join(f'{g:g}' for g in torques.gravity)}) m/s^2"]
+    if torques.wrench is not None:
+        loads.append(f"tool wrench on the environment f = ({', '.join(f'{x:g}' for x in torques.wrench[:3])}) N, "
+                     f"m = ({', '.join(f'{x:g}' for x in torques.wrench[3:])}) N m, world axes, at {torques.wrench_frame}")
+    heads = ["H_ii qdd_i", "coupling", "Coriolis", "gravity", "friction", "external"]
+    rows = [[names[i], fmt(torques.link.peak[i]), fmt(torques.link.rms[i]),
+             *(fmt(torques.parts[part].peak[i]) for part in PARTS)] for i in range(robot.n)]
+    lines = [
+        f"Joint torques, link side [N m; N for a prismatic axis]: {'; '.join(loads)}",
+        "(peak = max |tau| over the trajectory; the parts' peaks are reached at different times)",
+        table(["axis", "peak", "RMS", *[f"peak {h}" for h in heads]], rows),
+        "",
+        "Drive check, motor side (gearbox efficiency applied; margin = 1 - value / limit)",
+    ]
+    rows = []
+    for row in drive_check_summary(checks):
+        m = row["margins"]
+        rows.append([names[row["axis"] - 1], limit_cell(row["peak_motor_torque"], row["max_torque"], m["peak_torque"]),
+                     limit_cell(row["rms_motor_torque"], row["rated_torque"], m["rms_torque"]),
+                     limit_cell(row["peak_motor_speed_rpm"], row["max_speed_rpm"], m["speed"]),
+                     limit_cell(row["inertia_ratio"], row["max_inertia_ratio"], m["inertia_ratio"]),
+                     fmt(row["peak_power"]), {True: "ok", False: "FAIL", None: "-"}[row["ok"]]])
+    lines.append(table(["axis", "peak tau_m / max [N m]", "RMS tau_m / rated [N m]", "peak speed / max [rpm]",
+                        "load/rotor inertia / limit", "peak power [W]", "check"], rows))
+    missing = [reason for row in checks for reason in row.not_checked]
+    if missing:
+        lines.append("not checked: " + "; ".join(missing))
+    return "\n".join(lines)
+
+
+def limit_cell(value, limit, margin) -> str:
+    """``value / limit (margin %)``, or the value alone when there is no limit."""
+    if value is None:
+        return "-"
+    if limit is None:
+        return fmt(value)
+    return f"{fmt(value)} / {fmt(limit)} ({100 * margin:+.3g} %)"
+
+
+def sweep_summary(points, robot, frame: str) -> dict:
+    """The ``payload_sweep`` object of ``analyze --json``: per mass, the diagonal in ``frame`` and the drive check."""
+    from inertia_study.analysis.drive_check import drive_check_summary
+    from inertia_study.analysis.torques import plain
+
+    out = []
+    for point in points:
+        stats = point.elements.referred(robot.drives, frame)
+        diagonal = stats.diagonal()
+        out.append({
+            "mass": point.mass,
+            "diagonal": {key: plain(value) for key, value in diagonal.items()},
+            "max_abs": plain(stats.max_abs),
+            "motor_torque": None if point.torques is None else {"peak": plain(point.torques.motor.peak),
+                                                                 "rms": plain(point.torques.motor.rms)},
+            "drive_check": drive_check_summary(point.drive_check),
+        })
+    return {"frame": frame, "masses": [p.mass for p in points], "points": out}
+
+
+def sweep_report(points, robot, frame: str) -> str:
+    """The payload sweep of ``analyze``: one column per mass."""
+    masses = [f"{p.mass:g} kg" for p in points]
+    rows = []
+    for i in range(robot.n):
+        label = f"{i + 1} {robot.joint_names[i]}"
+        diag = [p.elements.referred(robot.drives, frame).diagonal() for p in points]
+        rows.append([f"{label} max/min", *(f"{d['ratio'][i]:.4f}" for d in diag)])
+        rows.append([f"{label} max h_{i + 1}{i + 1}", *(fmt(d["max"][i]) for d in diag)])
+        if points[0].torques is not None:
+            rows.append([f"{label} peak tau_m [N m]", *(fmt(p.torques.motor.peak[i]) for p in points)])
+            rows.append([f"{label} drive check",
+                         *({True: "ok", False: "FAIL", None: "-"}[p.drive_check[i].ok] for p in points)])
+    return "\n".join([f"Payload sweep ({frame} frame): the study rerun for each payload mass",
+                      table(["", *masses], rows)])
