@@ -17,6 +17,19 @@ import typer
 
 from inertia_study.cli import app, user_errors, warn
 from inertia_study.cli.analyze import check_choice
+from inertia_study.cli.load_options import (
+    CoulombSpeed,
+    Gravity,
+    PayloadFrame,
+    PayloadOption,
+    PayloadSweep,
+    Wrench,
+    WrenchFrame,
+    loads_of,
+    payload_robot,
+    payload_summary,
+    sweep_masses,
+)
 from inertia_study.cli.trajectory_options import (
     End,
     Fix,
@@ -52,7 +65,19 @@ StrictLimits = Annotated[bool, typer.Option(help="Positions outside joint limits
 
 def run_study(robot_spec: str | None, trajectory_file: Path, drives: Path | None, method: str, strict_limits: bool,
               reading: TrajectoryOptions, *, needs_drives: bool = False, **choices):
-    """Load the inputs, check the options and run the coupling study."""
+    """Load the inputs, check the options and run the coupling study (see :func:`run_studies`)."""
+    return run_studies(robot_spec, trajectory_file, drives, method, strict_limits, reading, needs_drives=needs_drives,
+                       **choices)[0]
+
+
+def run_studies(robot_spec: str | None, trajectory_file: Path, drives: Path | None, method: str, strict_limits: bool,
+                reading: TrajectoryOptions, *, needs_drives: bool = False, payload: str | None = None,
+                payload_frame: str | None = None, payload_sweep: str | None = None, loads=None, **choices):
+    """Load the inputs, check the options and run the coupling study, with a payload and per sweep mass.
+
+    Returns ``(study, payload summary or None, sweep)``: ``sweep`` is ``(mass, CouplingStudy)``
+    per mass of ``payload_sweep`` (None without one).
+    """
     from inertia_study.analysis.coupling.metrics import CouplingThresholds
     from inertia_study.analysis.coupling.simplify import parse_partition
     from inertia_study.analysis.coupling.study import CouplingOptions, study_coupling
@@ -62,19 +87,27 @@ def run_study(robot_spec: str | None, trajectory_file: Path, drives: Path | None
     thresholds = CouplingThresholds(torque_share=choices.pop("torque_share"), coupling=choices.pop("coupling"))
     blocks = choices.pop("blocks")
     options = CouplingOptions(thresholds=thresholds, **choices)  # checks budget, nominal, metric, reference
-    robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, reading, strict_limits=strict_limits)
+    masses = sweep_masses(payload_sweep)
+    base_robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, reading, strict_limits=strict_limits)
+    robot, carried = payload_robot(base_robot, payload, payload_frame, payload_sweep)
     if needs_drives:
         require_drives(robot)
     if blocks != "auto":
         options = replace(options, blocks=parse_partition(blocks, robot.n))
     if not robot.drives.any_known:
         warn(f"robot {robot.name!r} has no drive data: r = 1, J_m = 0")
-    study = study_coupling(robot, trajectory, options=options, method=method)
+    study = study_coupling(robot, trajectory, options=options, method=method, loads=loads)
     fallback = [name for name, basis in zip(robot.joint_names, study.reference.basis, strict=True) if basis == "inertial"]
     if fallback:
         warn(f"no {options.reference} motor torque for {', '.join(fallback)}: their torque shares and errors are "
              "relative to the full model's peak inertial torque along the trajectory")
-    return study
+    sweep = None
+    if masses is not None:
+        from inertia_study.analysis.payload_sweep import sweep_coupling
+
+        sweep = sweep_coupling(base_robot, trajectory, masses, payload=carried, frame=payload_frame, options=options,
+                               loads=loads, method=method)
+    return study, payload_summary(carried, payload_frame, robot), sweep
 
 
 @app.command("export")
@@ -107,6 +140,8 @@ def export(
     resample: Resample = None,
     start: Start = None,
     end: End = None,
+    payload: PayloadOption = None,
+    payload_frame: PayloadFrame = None,
 ) -> None:
     """Write MODEL.json: the simplified inertia model, per-axis plants and tuned controllers for python-control."""
     from inertia_study.control.export import EXPORT_FRAMES, build_export
@@ -119,8 +154,8 @@ def export(
     check_request(2 * np.pi * bandwidth_hz, damping, controller)
     reading = trajectory_options(topic, fix, time, resample, start, end)
     study = run_study(robot_spec, trajectory_file, drives, method, strict_limits, reading, needs_drives=frame == "motor",
-                      torque_share=torque_share, coupling=coupling, budget=budget, budget_metric=budget_on,
-                      nominal=nominal, blocks=blocks, reference=reference)
+                      payload=payload, payload_frame=payload_frame, torque_share=torque_share, coupling=coupling,
+                      budget=budget, budget_metric=budget_on, nominal=nominal, blocks=blocks, reference=reference)
     export = build_export(study, frame=frame, at=at, dt=dt, bandwidth=2 * np.pi * bandwidth_hz, damping=damping,
                           controller=controller, mask=mask)
     write_model(output, export)
@@ -156,8 +191,15 @@ def report(
     resample: Resample = None,
     start: Start = None,
     end: End = None,
+    payload: PayloadOption = None,
+    payload_frame: PayloadFrame = None,
+    payload_sweep: PayloadSweep = None,
+    wrench: Wrench = None,
+    wrench_frame: WrenchFrame = None,
+    gravity: Gravity = None,
+    coulomb_speed: CoulombSpeed = None,
 ) -> None:
-    """Coupling report: Table 1, Fig. 3-style plots, coupling flags, simplified-model errors, pole spread."""
+    """Coupling report: Table 1, Fig. 3-style plots, coupling flags, simplified-model errors, pole spread, torques, drive check."""
     from inertia_study.control.tuning import check_request
     from inertia_study.io.writers.report import build_report, check_report_target, write_report
 
@@ -165,9 +207,13 @@ def report(
     check_report_target(output)
     check_request(2 * np.pi * bandwidth_hz, damping, controller)
     reading = trajectory_options(topic, fix, time, resample, start, end)
-    study = run_study(robot_spec, trajectory_file, drives, method, strict_limits, reading, torque_share=torque_share, coupling=coupling,
-                      budget=budget, budget_metric=budget_on, nominal=nominal, blocks=blocks, reference=reference)
-    result = build_report(study, frame=frame, bandwidth=2 * np.pi * bandwidth_hz, damping=damping, controller=controller)
+    loads = loads_of(gravity, wrench, wrench_frame, coulomb_speed)
+    study, carried, sweep = run_studies(robot_spec, trajectory_file, drives, method, strict_limits, reading,
+                                      payload=payload, payload_frame=payload_frame, payload_sweep=payload_sweep,
+                                      loads=loads, torque_share=torque_share, coupling=coupling, budget=budget,
+                                      budget_metric=budget_on, nominal=nominal, blocks=blocks, reference=reference)
+    result = build_report(study, frame=frame, bandwidth=2 * np.pi * bandwidth_hz, damping=damping, controller=controller,
+                          payload=carried, sweep=sweep)
     write_report(output, result)
     if json_out:
         print(json.dumps(result.summary, indent=1, allow_nan=False))

@@ -11,6 +11,8 @@ import math
 import numpy as np
 
 from inertia_study.analysis.coupling.simplify import dropped_bound, meets_budget
+from inertia_study.analysis.drive_check import check_drives, drive_check_summary
+from inertia_study.analysis.torques import torque_summary
 from inertia_study.control.export import BOUNDS, ControllerSpec, tune_axes
 from inertia_study.control.tuning import closed_loop_poles, pair_frequency_damping
 from inertia_study.model.drives import FRAMES
@@ -75,11 +77,14 @@ def _coupling(study, frame: str) -> dict:
     c, ref = study.coupling, study.reference.values
     k = c.k_in_frame(study.robot.drives, frame)
     share, own = c.share(ref), c.own_ratio()
+    required = None if study.torques is None else study.torques.share_of_required(c.torque_max, c.torque_rms)
     return {
         "k_max_abs": _list(k["max_abs"]), "k_min": _list(k["min"]), "k_max": _list(k["max"]),
         "torque_max": _list(c.torque_max), "torque_rms": _list(c.torque_rms),
         "share_max": _list(share["max"]), "share_rms": _list(share["rms"]),
         "own_ratio_max": _list(own["max"]), "own_ratio_rms": _list(own["rms"]),
+        "share_required_max": None if required is None else _list(required["max"]),
+        "share_required_rms": None if required is None else _list(required["rms"]),
         "pair_share": _list(study.flags.share),
         "droppable": _list(study.flags.droppable), "significant": _list(study.flags.significant),
     }
@@ -150,4 +155,47 @@ def coupling_summary(study, *, frame: str, tuning: tuple[str, ControllerSpec]) -
         "models": _models(study),
         "recommended": study.recommended,
         "controller": _controller(study, *tuning),
+        **torque_entries(study),
     }
+
+
+def torque_entries(study) -> dict:
+    """``torque`` and ``drive_check`` of a coupling study (``None`` and ``[]`` without torques)."""
+    if study.torques is None:
+        return {"torque": None, "drive_check": []}
+    checks = check_drives(study.robot.drives, study.torques, study.elements, study.robot.joint_names)
+    return {"torque": torque_summary(study.torques), "drive_check": drive_check_summary(checks)}
+
+
+LARGEST = 3  # couplings listed per payload mass
+
+
+def sweep_summary(points: list, *, frame: str) -> dict:
+    """The ``payload_sweep`` object of the report: per payload mass, what the study found.
+
+    ``points`` are ``(mass, CouplingStudy)``. Each entry: ``mass`` [kg], ``diagonal``
+    {``max`` in ``frame``, ``ratio``, ``variation``}, ``largest_couplings`` (the pairs with the
+    largest torque share: ``pair`` 1-based, ``k_max``, ``share``), ``recommended`` {``name``,
+    ``label``}, ``drive_check`` (as in the main summary) and ``drives_ok`` per axis.
+    """
+    out = []
+    for mass, study in points:
+        stats = study.elements.referred(study.robot.drives, frame)
+        flags = study.flags
+        n = study.robot.n
+        rows, cols = np.triu_indices(n, 1)
+        order = np.argsort(-flags.share[rows, cols], kind="stable")[:LARGEST]
+        largest = [{"pair": [int(rows[k]) + 1, int(cols[k]) + 1], "k_max": _num(flags.k_max[rows[k], cols[k]]),
+                    "share": _num(flags.share[rows[k], cols[k]]),
+                    "droppable": bool(flags.droppable[rows[k], cols[k]])} for k in order]
+        recommended = study.model(study.recommended)
+        checks = torque_entries(study)["drive_check"]
+        out.append({
+            "mass": mass,
+            "diagonal": {"max": _list(np.diag(stats.max)), "ratio": _list(study.ratio), "variation": list(study.variation)},
+            "largest_couplings": largest,
+            "recommended": {"name": recommended.name, "label": recommended.label},
+            "drive_check": checks,
+            "drives_ok": [c["ok"] for c in checks],
+        })
+    return {"frame": frame, "masses": [mass for mass, _ in points], "points": out}

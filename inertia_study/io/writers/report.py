@@ -148,6 +148,98 @@ def _poles(s: dict) -> list:
     ]
 
 
+_CHECK = {True: "ok", False: "FAIL", None: "-"}
+
+
+def _limit(value, limit, margin) -> str:
+    if value is None:
+        return "-"
+    return fmt(value) if limit is None else f"{fmt(value)} / {fmt(limit)} ({100 * margin:+.3g} %)"
+
+
+def _torques(s: dict) -> list:
+    t, names = s.get("torque"), s["joint_names"]
+    if t is None:
+        return []
+    labels = [_label(i, names) for i in range(len(names))]
+    parts = list(t["parts"])
+    rows = [[labels[i], fmt(t["link"]["peak"][i]), fmt(t["link"]["rms"][i]),
+             *(fmt(t["parts"][p]["peak"][i]) for p in parts)] for i in range(len(names))]
+    loads = f"gravity ({', '.join(f'{g:g}' for g in t['gravity'])}) m/s^2"
+    if t["wrench"] is not None:
+        w = t["wrench"]
+        loads += (f"; the tool exerts f = ({', '.join(f'{x:g}' for x in w['force'])}) N and m = "
+                  f"({', '.join(f'{x:g}' for x in w['moment'])}) N m on its environment (world axes, at {w['frame']})")
+    checks = []
+    for c in s["drive_check"]:
+        m = c["margins"]
+        checks.append([labels[c["axis"] - 1], _limit(c["peak_motor_torque"], c["max_torque"], m["peak_torque"]),
+                       _limit(c["rms_motor_torque"], c["rated_torque"], m["rms_torque"]),
+                       _limit(c["peak_motor_speed_rpm"], c["max_speed_rpm"], m["speed"]),
+                       _limit(c["inertia_ratio"], c["max_inertia_ratio"], m["inertia_ratio"]),
+                       fmt(c["peak_power"]), _CHECK[c["ok"]]])
+    missing = [reason for c in s["drive_check"] for reason in c["not_checked"]]
+    blocks = [
+        ("h2", "Joint torques and drive check"),
+        ("p", f"tau = H qdd + C qd + g + tau_friction + J^T k_e along the trajectory (docs/torques.md); {loads}. "
+              "Link side, N m (N for a prismatic axis); peak = max |tau|, and each part peaks at its own time."),
+        ("table", ["axis", "peak", "RMS", *[f"peak {p.replace('_', ' ')}" for p in parts]], rows),
+        ("p", "Motor side (gearbox efficiency applied, rotor and motor friction before the gearbox): each value "
+              "against the drive's limit, margin = 1 - value / limit; the load-to-rotor inertia ratio "
+              "max_t (H_rigid,ii / r_i^2) / J_m,i against a sizing rule of thumb."),
+        ("table", ["axis", "peak tau_m / max [N m]", "RMS tau_m / rated [N m]", "peak speed / max [rpm]",
+                   "inertia ratio / limit", "peak power [W]", "check"], checks),
+    ]
+    if missing:
+        blocks.append(("p", "Not checked: " + "; ".join(missing) + "."))
+    c = s["coupling"]
+    if c.get("share_required_max") is not None:
+        n = len(names)
+        pairs = sorted(((i, j) for i in range(n) for j in range(n) if i != j),
+                       key=lambda ij: -(c["share_required_max"][ij[0]][ij[1]] or 0.0))[:2 * n]
+        rows = [[f"{i + 1}-{j + 1}", _pct(100 * c["share_required_max"][i][j]), _pct(100 * c["share_required_rms"][i][j]),
+                 _pct(100 * c["share_max"][i][j])] for i, j in pairs]
+        blocks += [
+            ("p", "Coupling torques h_ij qdd_j against the total torque axis i needs along the trajectory (not only "
+                  "against the rated torque): the largest shares."),
+            ("table", ["pair i-j", "max |h_ij qdd_j| / max |tau_i| [%]", "RMS / RMS tau_i [%]", "% ref i"], rows),
+        ]
+    return blocks
+
+
+def _sweep(s: dict) -> list:
+    sweep = s.get("payload_sweep")
+    if not sweep:
+        return []
+    names, points = s["joint_names"], sweep["points"]
+    header = ["", *(f"{p['mass']:g} kg" for p in points)]
+    rows = []
+    for i in range(len(names)):
+        rows.append([f"{_label(i, names)}: max/min", *(f"{p['diagonal']['ratio'][i]:.4f} ({p['diagonal']['variation'][i]})"
+                                                       for p in points)])
+    for i in range(len(names)):
+        rows.append([f"{_label(i, names)}: max h_{i + 1}{i + 1}", *(fmt(p["diagonal"]["max"][i]) for p in points)])
+    for k in range(max(len(p["largest_couplings"]) for p in points)):
+        rows.append([f"coupling #{k + 1} (pair, max |k|, share)", *(
+            "-" if k >= len(p["largest_couplings"]) else
+            "{}-{}, {:.3g}, {} %".format(*p["largest_couplings"][k]["pair"], p["largest_couplings"][k]["k_max"] or 0.0,
+                                         _pct(100 * (p["largest_couplings"][k]["share"] or 0.0)))
+            for p in points)])
+    rows.append(["recommended model", *(p["recommended"]["label"] for p in points)])
+    if any(p["drive_check"] for p in points):
+        for i in range(len(names)):
+            rows.append([f"{_label(i, names)}: peak tau_m / max", *(
+                _limit(p["drive_check"][i]["peak_motor_torque"], p["drive_check"][i]["max_torque"],
+                       p["drive_check"][i]["margins"]["peak_torque"]) + f" {_CHECK[p['drive_check'][i]['ok']]}"
+                for p in points)])
+    return [
+        ("h2", "Payload sweep"),
+        ("p", f"The whole study rerun for each payload mass along the same trajectory ({sweep['frame']} frame for the "
+              "diagonal); the payload keeps its centre of mass, its inertia scales with the mass."),
+        ("table", header, rows),
+    ]
+
+
 def report_blocks(s: dict) -> list:
     """The report's content as blocks: ``("h1"|"h2"|"p", text)``, ``("table", header, rows)``, ``("img", file, caption)``."""
     t = s["trajectory"]
@@ -157,8 +249,10 @@ def report_blocks(s: dict) -> list:
     intro = (f"Robot {s['robot']} ({', '.join(s['joint_names'])}); {drives}. Trajectory {t['source']}: {t['samples']} "
              f"samples over {t['duration_s']:.6g} s (period {1e3 * t['period_s']:.4g} ms; velocities {t['derivatives']}). "
              f"Inertia backend {s['method']}.")
+    if s.get("payload"):
+        intro += f" Payload {s['payload']['description']} in frame {s['payload']['frame']}."
     return [("h1", f"Inertial coupling report: {s['robot']}"), ("p", intro),
-            *_table1(s), *_variation(s), *_couplings(s), *_models(s), *_poles(s)]
+            *_table1(s), *_variation(s), *_couplings(s), *_models(s), *_poles(s), *_torques(s), *_sweep(s)]
 
 
 def render_markdown(blocks: list) -> str:
@@ -261,13 +355,21 @@ def write_report(path: Path, report: Report) -> None:
 
 
 def build_report(
-    study, *, frame: str = "paper", bandwidth: float, damping: float, controller: str = "pd", integral_ratio: float = 1.0
+    study, *, frame: str = "paper", bandwidth: float, damping: float, controller: str = "pd", integral_ratio: float = 1.0,
+    payload: dict | None = None, sweep: list | None = None,
 ) -> Report:
-    """The whole report of a coupling study; Table 1 and the time plots in ``frame``."""
-    from inertia_study.control.summary import coupling_summary, pole_loci, report_tuning
+    """The whole report of a coupling study; Table 1 and the time plots in ``frame``.
+
+    ``payload`` describes the payload the study's robot carries (``summary["payload"]``);
+    ``sweep`` is the study per payload mass, ``(mass, CouplingStudy)``, tabulated side by side.
+    """
+    from inertia_study.control.summary import coupling_summary, pole_loci, report_tuning, sweep_summary
 
     tuning = report_tuning(study, bandwidth=bandwidth, damping=damping, controller=controller, integral_ratio=integral_ratio)
     summary = coupling_summary(study, frame=frame, tuning=tuning)
+    summary["payload"] = payload
+    if sweep is not None:
+        summary["payload_sweep"] = sweep_summary(sweep, frame=frame)
     labels = [str(i + 1) for i in range(study.robot.n)]
     scale = study.robot.drives.scale(frame)
     images = figures(summary, study.envelope, scale, pole_loci(study, *tuning), labels)
