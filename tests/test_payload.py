@@ -19,7 +19,14 @@ from inertia_study.io.readers.robot_files import load_robot_file
 from inertia_study.io.readers.robot_yaml import load_robot_yaml
 from inertia_study.io.readers.robots import load_robot, robots_dir, shipped_drives
 from inertia_study.model.frames import FrameNotFound
-from inertia_study.model.payload import Payload, PayloadError, SweepError, parse_payload, parse_sweep, with_payload
+from inertia_study.model.payload import (
+    Payload,
+    PayloadError,
+    SweepError,
+    parse_payload,
+    parse_sweep,
+    with_payload,
+)
 from inertia_study.trajectory.trajectory import Trajectory
 
 MASS, COM, MOMENTS = 15.0, [0.02, -0.01, 0.1], [0.06, 0.05, 0.03]

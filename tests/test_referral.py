@@ -83,3 +83,38 @@ def test_gear_ratios_are_applied_in_the_referral_module_only():
              for path in PACKAGE.rglob("*.py") if path.name != "drives.py"
              for number, line in enumerate(path.read_text().splitlines(), 1) if arithmetic.search(line)]
     assert found == []
+
+
+def test_gearbox_efficiency_loses_power_in_the_direction_it_flows(drives, rng):
+    """Motoring: the motor supplies the load's power over eta; braking: it receives eta times it."""
+    eta = rng.uniform(0.5, 1.0, 6)
+    lossy = dataclasses.replace(drives, efficiency=eta)
+    tau, qd = rng.normal(size=(200, 6)), rng.normal(size=(200, 6))
+    tau_m, w_m = lossy.gearbox_input_torque(tau, qd), lossy.motor_speed(qd)
+    load_power, motor_power = tau * qd, tau_m * w_m
+    motoring = load_power >= 0
+    np.testing.assert_allclose(motor_power[motoring], (load_power / np.broadcast_to(eta, tau.shape))[motoring], rtol=1e-13)
+    np.testing.assert_allclose(motor_power[~motoring], (load_power * eta)[~motoring], rtol=1e-13)
+    assert motoring.any() and (~motoring).any()
+    np.testing.assert_allclose(drives.gearbox_input_torque(tau, qd), drives.motor_torque(tau), rtol=1e-15)  # eta = 1
+    np.testing.assert_allclose(lossy.motor_side_torque(tau, 2 * tau, qd),
+                               lossy.gearbox_input_torque(tau, qd) + lossy.motor_torque(2 * tau), rtol=1e-15)
+
+
+def test_friction_is_referred_like_a_motor_torque(drives, rng):
+    coulomb = dataclasses.replace(drives, coulomb=rng.uniform(0.01, 0.5, 6))
+    qd = rng.normal(scale=0.01, size=(50, 6))
+    r = coulomb.gear_ratio
+    motor_side = coulomb.viscous * (r * qd) + coulomb.coulomb * np.tanh(r * qd / (np.abs(r) * 0.02))  # sign of w_m
+    np.testing.assert_allclose(coulomb.friction_torque(qd, coulomb_speed=0.02), r * motor_side, rtol=1e-13)
+    np.testing.assert_allclose(Drives.none(6).friction_torque(qd, coulomb_speed=0.02), 0.0)
+
+
+def test_efficiency_outside_zero_one_is_refused(drives):
+    from inertia_study.model.drives import EfficiencyError
+
+    for bad in (0.0, 1.2, np.nan, -0.5):
+        with pytest.raises(EfficiencyError, match=r"gearbox efficiency must lie in \(0, 1\]"):
+            dataclasses.replace(drives, efficiency=np.full(6, bad))
+    assert Drives.none(3).efficiency.tolist() == [1.0, 1.0, 1.0]
+    assert dataclasses.replace(drives, efficiency=None).efficiency.tolist() == [1.0] * 6

@@ -14,7 +14,15 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from inertia_study.dynamics.torque import PARTS, LoadError, Loads, iter_torques, joint_torques, parse_gravity, parse_wrench
+from inertia_study.dynamics.torque import (
+    PARTS,
+    LoadError,
+    Loads,
+    iter_torques,
+    joint_torques,
+    parse_gravity,
+    parse_wrench,
+)
 from inertia_study.errors import InertiaStudyError, UnsupportedModel
 from inertia_study.io.readers.robots import load_robot
 from inertia_study.model.frames import FrameNotFound, find_frame, tool_frame_name
