@@ -191,3 +191,27 @@ def test_floating_base_is_refused():
     q = np.zeros((3, solo.n))
     with pytest.raises(UnsupportedModel, match="floating base"):
         joint_torques(solo, Trajectory(t=np.arange(3.0), q=q, qd=q, qdd=q, joint_names=solo.joint_names))
+
+
+@pytest.mark.parametrize("seed", [3, 8])
+def test_random_trees_with_unaligned_and_prismatic_joints(seed, rng):
+    """Branches, prismatic joints and axes off the frame's x, y, z: every kind of joint the kernel knows."""
+    from inertia_study.model.random_robot import random_robot, random_tree_model
+
+    robot = random_robot(random_tree_model(9, seed=seed, prismatic=0.4, branching=0.5))
+    trajectory = random_trajectory(robot, rng, samples=12)
+    depth = [0] * robot.model.njoints
+    for j in range(1, robot.model.njoints):
+        depth[j] = depth[robot.model.parents[j]] + 1
+    deepest = int(np.argmax(depth))  # the wrench at the end of the longest branch, named by its joint
+    out = joint_torques(robot, trajectory, loads=Loads(wrench=WRENCH, wrench_frame=robot.model.names[deepest]))
+    model, data = pinocchio_with_rotors(robot)
+    fid = model.addFrame(pin.Frame("at-joint", deepest, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
+    data = model.createData()
+    assert depth[deepest] >= 3
+    for k, q in enumerate(pinocchio_configuration(model, trajectory.q)):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        expected = (pin.rnea(model, data, q, trajectory.qd[k], trajectory.qdd[k])
+                    + pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED).T @ WRENCH)
+        np.testing.assert_allclose(out["link"][k], expected, rtol=0, atol=RTOL * np.abs(expected).max())

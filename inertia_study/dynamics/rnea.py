@@ -33,6 +33,9 @@ from inertia_study.dynamics.backends.chain import Chain
 BLOCK = 256  # samples per parallel task; scratch arrays are allocated once per block
 
 
+GENERIC, PRISMATIC = 3, -1  # joint kinds beside 0, 1, 2: revolute about the joint frame's x, y, z
+
+
 @njit(cache=True, inline="always")
 def _axis_rotation(u, angle, out):  # Rodrigues: R = E + s [u]x + (1 - c) [u]x^2
     c = np.cos(angle)
@@ -50,148 +53,177 @@ def _axis_rotation(u, angle, out):  # Rodrigues: R = E + s [u]x + (1 - c) [u]x^2
     out[2, 2] = c + k * z * z
 
 
+@njit(cache=True, inline="always")
+def _to_child(prot, Q, j, kind, c, s, x0, x1, x2):
+    """``Q^T prot^T x``: a vector of the parent joint's frame in the child joint's frame."""
+    y0 = prot[j, 0, 0] * x0 + prot[j, 1, 0] * x1 + prot[j, 2, 0] * x2
+    y1 = prot[j, 0, 1] * x0 + prot[j, 1, 1] * x1 + prot[j, 2, 1] * x2
+    y2 = prot[j, 0, 2] * x0 + prot[j, 1, 2] * x1 + prot[j, 2, 2] * x2
+    if kind == 2:
+        return c * y0 + s * y1, c * y1 - s * y0, y2
+    if kind == 1:
+        return c * y0 - s * y2, y1, s * y0 + c * y2
+    if kind == 0:
+        return y0, c * y1 + s * y2, c * y2 - s * y1
+    if kind == GENERIC:
+        return (Q[j, 0, 0] * y0 + Q[j, 1, 0] * y1 + Q[j, 2, 0] * y2, Q[j, 0, 1] * y0 + Q[j, 1, 1] * y1 + Q[j, 2, 1] * y2,
+                Q[j, 0, 2] * y0 + Q[j, 1, 2] * y1 + Q[j, 2, 2] * y2)
+    return y0, y1, y2
+
+
+@njit(cache=True, inline="always")
+def _to_parent(prot, Q, j, kind, c, s, x0, x1, x2):
+    """``prot Q x``: a vector of the child joint's frame in the parent joint's frame."""
+    if kind == 2:
+        y0, y1, y2 = c * x0 - s * x1, s * x0 + c * x1, x2
+    elif kind == 1:
+        y0, y1, y2 = c * x0 + s * x2, x1, c * x2 - s * x0
+    elif kind == 0:
+        y0, y1, y2 = x0, c * x1 - s * x2, s * x1 + c * x2
+    elif kind == GENERIC:
+        y0 = Q[j, 0, 0] * x0 + Q[j, 0, 1] * x1 + Q[j, 0, 2] * x2
+        y1 = Q[j, 1, 0] * x0 + Q[j, 1, 1] * x1 + Q[j, 1, 2] * x2
+        y2 = Q[j, 2, 0] * x0 + Q[j, 2, 1] * x1 + Q[j, 2, 2] * x2
+    else:
+        y0, y1, y2 = x0, x1, x2
+    return (prot[j, 0, 0] * y0 + prot[j, 0, 1] * y1 + prot[j, 0, 2] * y2, prot[j, 1, 0] * y0 + prot[j, 1, 1] * y1 + prot[j, 1, 2] * y2,
+            prot[j, 2, 0] * y0 + prot[j, 2, 1] * y1 + prot[j, 2, 2] * y2)
+
+
 @njit(cache=True, parallel=True)
-def _rnea_batch(parent, prismatic, axis, prot, ptra, mass, lever, inertia, q, qd, qdd, H, gravity,
-                wrench, wrench_joint, wrench_point, diagonal, coupling, coriolis, gravity_out, external):
+def _rnea_batch(parent, kinds, axis, prot, ptra, mass, lever, inertia, q, qd, qdd, H, gravity,
+                wrench, path, wrench_point, diagonal, coupling, coriolis, gravity_out, external, total_out):
     n = parent.shape[0]
     T = q.shape[0]
     blocks = (T + BLOCK - 1) // BLOCK
-    has_wrench = wrench_joint >= 0
-    g0, g1, g2 = gravity[0], gravity[1], gravity[2]
     for b in prange(blocks):
-        R = np.zeros((n + 1, 3, 3))  # world pose of joint j at j + 1; index 0 is the base
-        P = np.zeros((n + 1, 3))
-        R[0, 0, 0] = 1.0
-        R[0, 1, 1] = 1.0
-        R[0, 2, 2] = 1.0
-        S = np.empty((n, 6))  # motion subspace (v, w) in world coordinates
-        V = np.zeros((n + 1, 6))  # body velocities; index 0 is the base (at rest)
-        A = np.zeros((n + 1, 6))  # velocity-product accelerations
-        F = np.empty((n, 6))  # body forces (linear, moment about the origin)
-        M = np.empty(n)  # subtree mass
-        Hm = np.empty((n, 3))  # subtree first moment about the origin
-        Ib = np.empty((3, 3))
-        W = np.empty((3, 3))
-        Q = np.empty((3, 3))
+        W = np.zeros((n + 1, 3))  # angular velocity of joint j's frame at j + 1, in that frame; 0 is the base
+        Al = np.zeros((n + 1, 3))  # its angular acceleration (velocity products only)
+        Ac = np.zeros((n + 1, 3))  # the linear acceleration of its origin
+        G = np.zeros((n + 1, 3))  # the base's acceleration -g0 that stands for gravity
+        C = np.empty((n, 2))  # cos, sin of each revolute joint
+        Qm = np.zeros((n, 3, 3))  # rotation of a joint about a general axis
+        P = np.empty((n, 3))  # the joint frame's origin in its parent's frame
+        F = np.empty((n, 3))  # force and moment (about the joint frame's origin) the subtree needs
+        N = np.empty((n, 3))
+        Fg = np.empty((n, 3))
+        Ng = np.empty((n, 3))
+        G[0, 0], G[0, 1], G[0, 2] = -gravity[0], -gravity[1], -gravity[2]
         for t in range(b * BLOCK, min(T, (b + 1) * BLOCK)):
             for j in range(n):
                 p = parent[j] + 1
                 w = j + 1
-                for r in range(3):  # W = R_parent @ placement rotation; P_j = P_parent + R_parent @ placement translation
-                    for c in range(3):
-                        acc = 0.0
-                        for k in range(3):
-                            acc += R[p, r, k] * prot[j, k, c]
-                        W[r, c] = acc
-                    acc = P[p, r]
-                    for k in range(3):
-                        acc += R[p, r, k] * ptra[j, k]
-                    P[w, r] = acc
-                u0 = W[0, 0] * axis[j, 0] + W[0, 1] * axis[j, 1] + W[0, 2] * axis[j, 2]
-                u1 = W[1, 0] * axis[j, 0] + W[1, 1] * axis[j, 1] + W[1, 2] * axis[j, 2]
-                u2 = W[2, 0] * axis[j, 0] + W[2, 1] * axis[j, 1] + W[2, 2] * axis[j, 2]
-                if prismatic[j]:
+                kind = kinds[j]
+                u0, u1, u2 = axis[j, 0], axis[j, 1], axis[j, 2]
+                c = 1.0
+                s = 0.0
+                P[j, 0], P[j, 1], P[j, 2] = ptra[j, 0], ptra[j, 1], ptra[j, 2]
+                if kind == PRISMATIC:
                     for r in range(3):
-                        for c in range(3):
-                            R[w, r, c] = W[r, c]
-                    P[w, 0] += u0 * q[t, j]
-                    P[w, 1] += u1 * q[t, j]
-                    P[w, 2] += u2 * q[t, j]
-                    S[j, 0], S[j, 1], S[j, 2] = u0, u1, u2
-                    S[j, 3], S[j, 4], S[j, 5] = 0.0, 0.0, 0.0
+                        P[j, r] += (prot[j, r, 0] * u0 + prot[j, r, 1] * u1 + prot[j, r, 2] * u2) * q[t, j]
                 else:
-                    _axis_rotation(axis[j], q[t, j], Q)
-                    for r in range(3):
-                        for c in range(3):
-                            R[w, r, c] = W[r, 0] * Q[0, c] + W[r, 1] * Q[1, c] + W[r, 2] * Q[2, c]
-                    # velocity of the world origin: w x (0 - P_j) = P_j x w
-                    S[j, 0] = P[w, 1] * u2 - P[w, 2] * u1
-                    S[j, 1] = P[w, 2] * u0 - P[w, 0] * u2
-                    S[j, 2] = P[w, 0] * u1 - P[w, 1] * u0
-                    S[j, 3], S[j, 4], S[j, 5] = u0, u1, u2
-                # V_j = V_p + S_j qd_j; A_j = A_p + V_j x (S_j qd_j)
+                    c = np.cos(q[t, j])
+                    s = np.sin(q[t, j])
+                    if kind == GENERIC:
+                        _axis_rotation(axis[j], q[t, j], Qm[j])
+                C[j, 0], C[j, 1] = c, s
+                o0, o1, o2 = W[p, 0], W[p, 1], W[p, 2]
+                r0, r1, r2 = P[j, 0], P[j, 1], P[j, 2]
+                # the parent's origin acceleration carried to this origin: a + alpha x r + omega x (omega x r)
+                v0, v1, v2 = o1 * r2 - o2 * r1, o2 * r0 - o0 * r2, o0 * r1 - o1 * r0
+                e0, e1, e2 = Al[p, 0], Al[p, 1], Al[p, 2]
+                a0 = Ac[p, 0] + e1 * r2 - e2 * r1 + o1 * v2 - o2 * v1
+                a1 = Ac[p, 1] + e2 * r0 - e0 * r2 + o2 * v0 - o0 * v2
+                a2 = Ac[p, 2] + e0 * r1 - e1 * r0 + o0 * v1 - o1 * v0
+                a0, a1, a2 = _to_child(prot, Qm, j, kind, c, s, a0, a1, a2)
+                x0, x1, x2 = _to_child(prot, Qm, j, kind, c, s, o0, o1, o2)
+                e0, e1, e2 = _to_child(prot, Qm, j, kind, c, s, e0, e1, e2)
+                G[w, 0], G[w, 1], G[w, 2] = _to_child(prot, Qm, j, kind, c, s, G[p, 0], G[p, 1], G[p, 2])
                 rate = qd[t, j]
-                s0, s1, s2 = S[j, 0] * rate, S[j, 1] * rate, S[j, 2] * rate
-                s3, s4, s5 = S[j, 3] * rate, S[j, 4] * rate, S[j, 5] * rate
-                for k in range(6):
-                    V[w, k] = V[p, k] + S[j, k] * rate
-                v0, v1, v2, o0, o1, o2 = V[w, 0], V[w, 1], V[w, 2], V[w, 3], V[w, 4], V[w, 5]
-                A[w, 0] = A[p, 0] + o1 * s2 - o2 * s1 + v1 * s5 - v2 * s4
-                A[w, 1] = A[p, 1] + o2 * s0 - o0 * s2 + v2 * s3 - v0 * s5
-                A[w, 2] = A[p, 2] + o0 * s1 - o1 * s0 + v0 * s4 - v1 * s3
-                A[w, 3] = A[p, 3] + o1 * s5 - o2 * s4
-                A[w, 4] = A[p, 4] + o2 * s3 - o0 * s5
-                A[w, 5] = A[p, 5] + o0 * s4 - o1 * s3
-                # the body's spatial inertia about the world origin: mass m, first moment h, Ib
+                z0, z1, z2 = u0 * rate, u1 * rate, u2 * rate
+                if kind == PRISMATIC:  # Coriolis: 2 omega x (u qd)
+                    a0 += 2.0 * (x1 * z2 - x2 * z1)
+                    a1 += 2.0 * (x2 * z0 - x0 * z2)
+                    a2 += 2.0 * (x0 * z1 - x1 * z0)
+                else:  # omega = E omega_p + u qd; alpha = E alpha_p + (E omega_p) x (u qd)
+                    e0 += x1 * z2 - x2 * z1
+                    e1 += x2 * z0 - x0 * z2
+                    e2 += x0 * z1 - x1 * z0
+                    x0 += z0
+                    x1 += z1
+                    x2 += z2
+                W[w, 0], W[w, 1], W[w, 2] = x0, x1, x2
+                Al[w, 0], Al[w, 1], Al[w, 2] = e0, e1, e2
+                Ac[w, 0], Ac[w, 1], Ac[w, 2] = a0, a1, a2
+                # the body: f = m a_c, moment about the origin c x f + I alpha + omega x I omega
                 m = mass[j]
-                c0 = P[w, 0] + R[w, 0, 0] * lever[j, 0] + R[w, 0, 1] * lever[j, 1] + R[w, 0, 2] * lever[j, 2]
-                c1 = P[w, 1] + R[w, 1, 0] * lever[j, 0] + R[w, 1, 1] * lever[j, 1] + R[w, 1, 2] * lever[j, 2]
-                c2 = P[w, 2] + R[w, 2, 0] * lever[j, 0] + R[w, 2, 1] * lever[j, 1] + R[w, 2, 2] * lever[j, 2]
-                h0, h1, h2 = m * c0, m * c1, m * c2
-                M[j] = m
-                Hm[j, 0], Hm[j, 1], Hm[j, 2] = h0, h1, h2
-                for r in range(3):  # W = R I
-                    for c in range(3):
-                        W[r, c] = R[w, r, 0] * inertia[j, 0, c] + R[w, r, 1] * inertia[j, 1, c] + R[w, r, 2] * inertia[j, 2, c]
-                cc = c0 * c0 + c1 * c1 + c2 * c2
-                for r in range(3):  # Ib = R I R^T + m (|c|^2 E - c c^T)
-                    cr = c0 if r == 0 else (c1 if r == 1 else c2)
-                    for c in range(3):
-                        cx = c0 if c == 0 else (c1 if c == 1 else c2)
-                        val = W[r, 0] * R[w, c, 0] + W[r, 1] * R[w, c, 1] + W[r, 2] * R[w, c, 2] - m * cr * cx
-                        if r == c:
-                            val += m * cc
-                        Ib[r, c] = val
-                # momentum L = I V = (m v + w x h, h x v + Ib w)
-                l0 = m * v0 + o1 * h2 - o2 * h1
-                l1 = m * v1 + o2 * h0 - o0 * h2
-                l2 = m * v2 + o0 * h1 - o1 * h0
-                k0 = h1 * v2 - h2 * v1 + Ib[0, 0] * o0 + Ib[0, 1] * o1 + Ib[0, 2] * o2
-                k1 = h2 * v0 - h0 * v2 + Ib[1, 0] * o0 + Ib[1, 1] * o1 + Ib[1, 2] * o2
-                k2 = h0 * v1 - h1 * v0 + Ib[2, 0] * o0 + Ib[2, 1] * o1 + Ib[2, 2] * o2
-                a0, a1, a2, e0, e1, e2 = A[w, 0], A[w, 1], A[w, 2], A[w, 3], A[w, 4], A[w, 5]
-                # F = I A + V x* L, with (v, w) x* (f, n) = (w x f, w x n + v x f)
-                F[j, 0] = m * a0 + e1 * h2 - e2 * h1 + o1 * l2 - o2 * l1
-                F[j, 1] = m * a1 + e2 * h0 - e0 * h2 + o2 * l0 - o0 * l2
-                F[j, 2] = m * a2 + e0 * h1 - e1 * h0 + o0 * l1 - o1 * l0
-                F[j, 3] = (h1 * a2 - h2 * a1 + Ib[0, 0] * e0 + Ib[0, 1] * e1 + Ib[0, 2] * e2
-                           + o1 * k2 - o2 * k1 + v1 * l2 - v2 * l1)
-                F[j, 4] = (h2 * a0 - h0 * a2 + Ib[1, 0] * e0 + Ib[1, 1] * e1 + Ib[1, 2] * e2
-                           + o2 * k0 - o0 * k2 + v2 * l0 - v0 * l2)
-                F[j, 5] = (h0 * a1 - h1 * a0 + Ib[2, 0] * e0 + Ib[2, 1] * e1 + Ib[2, 2] * e2
-                           + o0 * k1 - o1 * k0 + v0 * l1 - v1 * l0)
-            if has_wrench:  # the wrench about the world origin: (f, m + p x f)
-                wj = wrench_joint + 1
-                px = P[wj, 0] + R[wj, 0, 0] * wrench_point[0] + R[wj, 0, 1] * wrench_point[1] + R[wj, 0, 2] * wrench_point[2]
-                py = P[wj, 1] + R[wj, 1, 0] * wrench_point[0] + R[wj, 1, 1] * wrench_point[1] + R[wj, 1, 2] * wrench_point[2]
-                pz = P[wj, 2] + R[wj, 2, 0] * wrench_point[0] + R[wj, 2, 1] * wrench_point[1] + R[wj, 2, 2] * wrench_point[2]
-                f0, f1, f2 = wrench[0], wrench[1], wrench[2]
-                n0 = wrench[3] + py * f2 - pz * f1
-                n1 = wrench[4] + pz * f0 - px * f2
-                n2 = wrench[5] + px * f1 - py * f0
-                for j in range(n):
-                    external[t, j] = 0.0
-                j = wrench_joint
-                while j >= 0:
-                    external[t, j] = S[j, 0] * f0 + S[j, 1] * f1 + S[j, 2] * f2 + S[j, 3] * n0 + S[j, 4] * n1 + S[j, 5] * n2
-                    j = parent[j]
-            else:
-                for j in range(n):
-                    external[t, j] = 0.0
-            for j in range(n - 1, -1, -1):  # leaves to root: subtree forces, masses, first moments
-                coriolis[t, j] = S[j, 0] * F[j, 0] + S[j, 1] * F[j, 1] + S[j, 2] * F[j, 2] \
-                    + S[j, 3] * F[j, 3] + S[j, 4] * F[j, 4] + S[j, 5] * F[j, 5]
-                h0, h1, h2 = Hm[j, 0], Hm[j, 1], Hm[j, 2]
-                gravity_out[t, j] = -(S[j, 0] * M[j] * g0 + S[j, 1] * M[j] * g1 + S[j, 2] * M[j] * g2
-                                      + S[j, 3] * (h1 * g2 - h2 * g1) + S[j, 4] * (h2 * g0 - h0 * g2)
-                                      + S[j, 5] * (h0 * g1 - h1 * g0))
+                l0, l1, l2 = lever[j, 0], lever[j, 1], lever[j, 2]
+                v0, v1, v2 = x1 * l2 - x2 * l1, x2 * l0 - x0 * l2, x0 * l1 - x1 * l0
+                f0 = m * (a0 + e1 * l2 - e2 * l1 + x1 * v2 - x2 * v1)
+                f1 = m * (a1 + e2 * l0 - e0 * l2 + x2 * v0 - x0 * v2)
+                f2 = m * (a2 + e0 * l1 - e1 * l0 + x0 * v1 - x1 * v0)
+                k0 = inertia[j, 0, 0] * x0 + inertia[j, 0, 1] * x1 + inertia[j, 0, 2] * x2
+                k1 = inertia[j, 1, 0] * x0 + inertia[j, 1, 1] * x1 + inertia[j, 1, 2] * x2
+                k2 = inertia[j, 2, 0] * x0 + inertia[j, 2, 1] * x1 + inertia[j, 2, 2] * x2
+                F[j, 0], F[j, 1], F[j, 2] = f0, f1, f2
+                N[j, 0] = inertia[j, 0, 0] * e0 + inertia[j, 0, 1] * e1 + inertia[j, 0, 2] * e2 + x1 * k2 - x2 * k1 + l1 * f2 - l2 * f1
+                N[j, 1] = inertia[j, 1, 0] * e0 + inertia[j, 1, 1] * e1 + inertia[j, 1, 2] * e2 + x2 * k0 - x0 * k2 + l2 * f0 - l0 * f2
+                N[j, 2] = inertia[j, 2, 0] * e0 + inertia[j, 2, 1] * e1 + inertia[j, 2, 2] * e2 + x0 * k1 - x1 * k0 + l0 * f1 - l1 * f0
+                g0, g1, g2 = m * G[w, 0], m * G[w, 1], m * G[w, 2]
+                Fg[j, 0], Fg[j, 1], Fg[j, 2] = g0, g1, g2
+                Ng[j, 0], Ng[j, 1], Ng[j, 2] = l1 * g2 - l2 * g1, l2 * g0 - l0 * g2, l0 * g1 - l1 * g0
+            for j in range(n - 1, -1, -1):  # leaves to root
+                u0, u1, u2 = axis[j, 0], axis[j, 1], axis[j, 2]
+                if kinds[j] == PRISMATIC:
+                    coriolis[t, j] = u0 * F[j, 0] + u1 * F[j, 1] + u2 * F[j, 2]
+                    gravity_out[t, j] = u0 * Fg[j, 0] + u1 * Fg[j, 1] + u2 * Fg[j, 2]
+                else:
+                    coriolis[t, j] = u0 * N[j, 0] + u1 * N[j, 1] + u2 * N[j, 2]
+                    gravity_out[t, j] = u0 * Ng[j, 0] + u1 * Ng[j, 1] + u2 * Ng[j, 2]
                 p = parent[j]
                 if p >= 0:
-                    M[p] += M[j]
-                    for k in range(3):
-                        Hm[p, k] += Hm[j, k]
-                    for k in range(6):
-                        F[p, k] += F[j, k]
+                    kind, c, s = kinds[j], C[j, 0], C[j, 1]
+                    r0, r1, r2 = P[j, 0], P[j, 1], P[j, 2]
+                    f0, f1, f2 = _to_parent(prot, Qm, j, kind, c, s, F[j, 0], F[j, 1], F[j, 2])
+                    n0, n1, n2 = _to_parent(prot, Qm, j, kind, c, s, N[j, 0], N[j, 1], N[j, 2])
+                    F[p, 0] += f0
+                    F[p, 1] += f1
+                    F[p, 2] += f2
+                    N[p, 0] += n0 + r1 * f2 - r2 * f1
+                    N[p, 1] += n1 + r2 * f0 - r0 * f2
+                    N[p, 2] += n2 + r0 * f1 - r1 * f0
+                    f0, f1, f2 = _to_parent(prot, Qm, j, kind, c, s, Fg[j, 0], Fg[j, 1], Fg[j, 2])
+                    n0, n1, n2 = _to_parent(prot, Qm, j, kind, c, s, Ng[j, 0], Ng[j, 1], Ng[j, 2])
+                    Fg[p, 0] += f0
+                    Fg[p, 1] += f1
+                    Fg[p, 2] += f2
+                    Ng[p, 0] += n0 + r1 * f2 - r2 * f1
+                    Ng[p, 1] += n1 + r2 * f0 - r0 * f2
+                    Ng[p, 2] += n2 + r0 * f1 - r1 * f0
+            for j in range(n):
+                external[t, j] = 0.0
+            if path.shape[0] > 0:  # the tool's wrench on its environment, carried from the tool to the root
+                f0, f1, f2 = wrench[0], wrench[1], wrench[2]  # world axes, turned into each frame of the path
+                m0, m1, m2 = wrench[3], wrench[4], wrench[5]
+                for k in range(path.shape[0]):
+                    j = path[k]
+                    kind, c, s = kinds[j], C[j, 0], C[j, 1]
+                    f0, f1, f2 = _to_child(prot, Qm, j, kind, c, s, f0, f1, f2)
+                    m0, m1, m2 = _to_child(prot, Qm, j, kind, c, s, m0, m1, m2)
+                r0, r1, r2 = wrench_point[0], wrench_point[1], wrench_point[2]
+                n0, n1, n2 = m0 + r1 * f2 - r2 * f1, m1 + r2 * f0 - r0 * f2, m2 + r0 * f1 - r1 * f0
+                for k in range(path.shape[0] - 1, -1, -1):
+                    j = path[k]
+                    u0, u1, u2 = axis[j, 0], axis[j, 1], axis[j, 2]
+                    if kinds[j] == PRISMATIC:
+                        external[t, j] = u0 * f0 + u1 * f1 + u2 * f2
+                    else:
+                        external[t, j] = u0 * n0 + u1 * n1 + u2 * n2
+                    kind, c, s = kinds[j], C[j, 0], C[j, 1]
+                    r0, r1, r2 = P[j, 0], P[j, 1], P[j, 2]
+                    f0, f1, f2 = _to_parent(prot, Qm, j, kind, c, s, f0, f1, f2)
+                    n0, n1, n2 = _to_parent(prot, Qm, j, kind, c, s, n0, n1, n2)
+                    n0, n1, n2 = n0 + r1 * f2 - r2 * f1, n1 + r2 * f0 - r0 * f2, n2 + r0 * f1 - r1 * f0
             for i in range(n):  # inertial torque H qdd: diagonal and coupling parts
                 own = H[t, i, i] * qdd[t, i]
                 total = 0.0
@@ -199,10 +231,34 @@ def _rnea_batch(parent, prismatic, axis, prot, ptra, mass, lever, inertia, q, qd
                     total += H[t, i, j] * qdd[t, j]
                 diagonal[t, i] = own
                 coupling[t, i] = total - own
+                total_out[t, i] = total + coriolis[t, i] + gravity_out[t, i] + external[t, i]
+
+
+def joint_kinds(chain: Chain) -> np.ndarray:
+    """Per joint: 0, 1, 2 for a revolute joint about its frame's x, y or z axis, 3 about another axis, -1 prismatic."""
+    kinds = np.full(chain.n, GENERIC, dtype=np.int64)
+    for j in range(chain.n):
+        if chain.prismatic[j]:
+            kinds[j] = PRISMATIC
+        else:
+            for k in range(3):
+                if np.array_equal(chain.axis[j], np.eye(3)[k]):
+                    kinds[j] = k
+    return kinds
+
+
+def chain_path(chain: Chain, joint: int) -> np.ndarray:
+    """The joints from the root to ``joint`` (0-based), root first; empty for -1."""
+    path = []
+    while joint >= 0:
+        path.append(joint)
+        joint = int(chain.parent[joint])
+    return np.array(path[::-1], dtype=np.int64)
 
 
 def bias_terms(chain: Chain, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, H: np.ndarray, *, gravity: np.ndarray,
-               wrench: np.ndarray | None, wrench_joint: int, wrench_point: np.ndarray, out: dict[str, np.ndarray]) -> None:
+               wrench: np.ndarray | None, wrench_joint: int, wrench_point: np.ndarray, out: dict[str, np.ndarray],
+               kinds: np.ndarray | None = None) -> None:
     """Fill the torque parts of a chunk that come from the rigid bodies (link side, [N m or N]).
 
     Args:
@@ -216,14 +272,16 @@ def bias_terms(chain: Chain, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, H: 
             point; ``None`` for none.
         wrench_joint: 0-based chain index of the joint whose body holds the point (-1: none).
         wrench_point: ``(3,)`` the point in that joint's frame [m].
+        kinds: :func:`joint_kinds` of ``chain``, when the caller keeps them between chunks.
         out: ``(k, n)`` arrays ``diagonal``, ``coupling`` (of ``H qdd``), ``coriolis``,
-            ``gravity``, ``external``, C-contiguous float64, filled in place.
+            ``gravity``, ``external`` and their sum ``total``, C-contiguous float64, filled in place.
 
     """
     c = chain
-    _rnea_batch(c.parent, c.prismatic, c.axis, c.placement_rotation, c.placement_translation, c.mass, c.lever,
+    path = chain_path(c, -1 if wrench is None else int(wrench_joint))
+    _rnea_batch(c.parent, joint_kinds(c) if kinds is None else kinds, c.axis, c.placement_rotation, c.placement_translation, c.mass, c.lever,
                 c.inertia, np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(qd, dtype=np.float64),
                 np.ascontiguousarray(qdd, dtype=np.float64), H, np.asarray(gravity, dtype=np.float64),
-                np.zeros(6) if wrench is None else np.asarray(wrench, dtype=np.float64),
-                -1 if wrench is None else int(wrench_joint), np.asarray(wrench_point, dtype=np.float64),
-                out["diagonal"], out["coupling"], out["coriolis"], out["gravity"], out["external"])
+                np.zeros(6) if wrench is None else np.asarray(wrench, dtype=np.float64), path,
+                np.asarray(wrench_point, dtype=np.float64),
+                out["diagonal"], out["coupling"], out["coriolis"], out["gravity"], out["external"], out["total"])

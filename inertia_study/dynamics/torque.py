@@ -33,7 +33,7 @@ import numpy as np
 from inertia_study.dynamics.backends import DEFAULT_METHOD
 from inertia_study.dynamics.backends.chain import chain_from_model
 from inertia_study.dynamics.inertia import CHUNK_SIZE, iter_inertia
-from inertia_study.dynamics.rnea import bias_terms
+from inertia_study.dynamics.rnea import bias_terms, joint_kinds
 from inertia_study.errors import InertiaStudyError, UnsupportedModel
 from inertia_study.model.frames import find_frame
 from inertia_study.model.robot import Robot
@@ -131,7 +131,6 @@ class TorqueChunk:
     Attributes:
         parts: link-side parts by name (:data:`PARTS`) [N m or N].
         link: their sum, the torque each drive applies to its link.
-        rotor: ``J_m r^2 qdd``, the rotors' share of ``inertial_diagonal`` (link side).
         motor: the motor torque [N m] (gearbox efficiency applied).
         motor_speed: the motor speed [rad/s].
 
@@ -139,7 +138,6 @@ class TorqueChunk:
 
     parts: dict[str, np.ndarray]
     link: np.ndarray
-    rotor: np.ndarray
     motor: np.ndarray
     motor_speed: np.ndarray = field(repr=False)
 
@@ -158,12 +156,16 @@ class TorqueModel:
         self.robot = robot
         self.loads = loads or Loads()
         self.chain = chain_from_model(robot.model)
+        self.kinds = joint_kinds(self.chain)
         self.gravity = (np.array(robot.model.gravity.linear, dtype=float) if self.loads.gravity is None
                         else self.loads.gravity)
         self.wrench_joint, self.wrench_point, self.wrench_frame = -1, np.zeros(3), None
         if self.loads.wrench is not None:
             where = find_frame(robot.model, self.loads.wrench_frame, what="wrench frame")
             self.wrench_joint, self.wrench_point, self.wrench_frame = where.joint - 1, where.translation, where.name
+        drives = robot.drives
+        self.friction = bool(drives.viscous.any() or drives.coulomb.any())
+        self.lossless = bool(np.all(drives.efficiency == 1.0))
         self._buffers: dict[str, np.ndarray] = {}
 
     def _buffer(self, name: str, k: int) -> np.ndarray:
@@ -177,23 +179,27 @@ class TorqueModel:
         q, qd, qdd = trajectory.q[samples], trajectory.qd[samples], trajectory.qdd[samples]
         k = len(q)
         parts = {name: self._buffer(name, k) for name in PARTS}
-        bias_terms(self.chain, q, qd, qdd, np.ascontiguousarray(H), gravity=self.gravity, wrench=self.loads.wrench,
-                   wrench_joint=self.wrench_joint, wrench_point=self.wrench_point,
-                   out={kernel: parts[name] for name, kernel in _KERNEL_PARTS.items()})
-        drives = self.robot.drives
-        parts["friction"][...] = drives.friction_torque(qd, coulomb_speed=self.loads.coulomb_speed)
         link = self._buffer("link", k)
-        link[...] = parts[PARTS[0]]
-        for name in PARTS[1:]:
-            link += parts[name]
-        rotor = self._buffer("rotor", k)
-        np.multiply(drives.reflected_inertia, qdd, out=rotor)
-        motor_side = rotor + parts["friction"]
+        kernel_out = {kernel: parts[name] for name, kernel in _KERNEL_PARTS.items()}
+        bias_terms(self.chain, q, qd, qdd, np.ascontiguousarray(H), gravity=self.gravity, wrench=self.loads.wrench,
+                   wrench_joint=self.wrench_joint, wrench_point=self.wrench_point, out={**kernel_out, "total": link},
+                   kinds=self.kinds)
+        drives = self.robot.drives
+        friction = parts["friction"]
+        if self.friction:
+            np.copyto(friction, drives.friction_torque(qd, coulomb_speed=self.loads.coulomb_speed))
+            link += friction
+        else:
+            friction.fill(0.0)
         motor = self._buffer("motor", k)
-        motor[...] = drives.motor_side_torque(link - motor_side, motor_side, qd)
+        if self.lossless:
+            np.copyto(motor, drives.motor_torque(link))
+        else:  # the rotors and the motor friction act before the gearbox
+            motor_side = drives.reflected_inertia * qdd + friction
+            np.copyto(motor, drives.motor_side_torque(link - motor_side, motor_side, qd))
         speed = self._buffer("motor_speed", k)
-        speed[...] = drives.motor_speed(qd)
-        return TorqueChunk(parts=parts, link=link, rotor=rotor, motor=motor, motor_speed=speed)
+        np.copyto(speed, drives.motor_speed(qd))
+        return TorqueChunk(parts=parts, link=link, motor=motor, motor_speed=speed)
 
 
 def iter_torques(
@@ -216,11 +222,11 @@ def iter_torques(
 
 def joint_torques(robot: Robot, trajectory: Trajectory, *, loads: Loads | None = None,
                   method: str = DEFAULT_METHOD) -> dict[str, np.ndarray]:
-    """Whole ``(T, n)`` series: every part of :data:`PARTS`, ``link``, ``rotor``, ``motor``, ``motor_speed``."""
-    out = {name: np.empty((trajectory.samples, robot.n)) for name in (*PARTS, "link", "rotor", "motor", "motor_speed")}
+    """Whole ``(T, n)`` series: every part of :data:`PARTS`, ``link``, ``motor``, ``motor_speed``."""
+    out = {name: np.empty((trajectory.samples, robot.n)) for name in (*PARTS, "link", "motor", "motor_speed")}
     for samples, chunk in iter_torques(robot, trajectory, loads=loads, method=method):
         for name in PARTS:
             out[name][samples] = chunk.parts[name]
-        for name in ("link", "rotor", "motor", "motor_speed"):
+        for name in ("link", "motor", "motor_speed"):
             out[name][samples] = getattr(chunk, name)
     return out

@@ -183,6 +183,8 @@ class Drives:
         standstill counts as motoring, the conservative side), ``tau eta / r`` while braking
         (``tau qd < 0``). Shapes ``(..., n)``; with ``eta = 1`` it is :meth:`motor_torque`.
         """
+        if np.all(self.efficiency == 1.0):
+            return self.motor_torque(tau)
         motoring = tau * qd >= 0.0
         factor = np.where(motoring, 1.0 / self.efficiency, self.efficiency)
         return tau * factor / self.gear_ratio
@@ -208,8 +210,10 @@ class Drives:
         """
         if not (np.isfinite(coulomb_speed) and coulomb_speed > 0):
             raise CoulombSpeedError(coulomb_speed)
-        smooth_sign = np.tanh(qd / coulomb_speed) * np.sign(self.gear_ratio)
-        return self.link_torque(self.viscous * self.motor_speed(qd) + self.coulomb * smooth_sign)
+        motor_side = self.viscous * self.motor_speed(qd)
+        if self.coulomb.any():
+            motor_side += self.coulomb * np.sign(self.gear_ratio) * np.tanh(qd / coulomb_speed)
+        return self.link_torque(motor_side)
 
     def motor_speed(self, qd: np.ndarray) -> np.ndarray:
         """Motor speed [rad/s] of the joint speed ``qd`` ``(..., n)``: ``r qd``."""

@@ -70,9 +70,14 @@ def tool_frame_name(model: pin.Model) -> str:
 
 
 def find_frame(model: pin.Model, name: str | None, *, what: str = "frame") -> FramePlacement:
-    """The placement of frame ``name`` (the tool frame when ``None``); :class:`FrameNotFound` otherwise."""
+    """The placement of frame ``name`` (the tool frame when ``None``); :class:`FrameNotFound` otherwise.
+
+    A joint's name also names its frame (the joint frame, after the joint's motion).
+    """
     name = tool_frame_name(model) if name is None else name
     names = [frame.name for frame in model.frames]
+    if name not in names and name in list(model.names)[1:]:
+        return FramePlacement(name=name, joint=int(model.getJointId(name)), rotation=np.eye(3), translation=np.zeros(3))
     if name not in names or name == "universe":
         raise FrameNotFound(name, frame_names(model), what)
     frame = model.frames[names.index(name)]
