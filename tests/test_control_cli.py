@@ -45,7 +45,7 @@ def test_report_writes_markdown_html_figures_and_summary(report_dir):
     uris = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
     assert len(uris) == 4 and 'src="figures/' not in page  # self-contained
     assert matplotlib.image.imread(io.BytesIO(base64.b64decode(uris[0])), format="png").ndim == 3
-    assert md.count("\n| 1 A1 |") == 2  # one row per axis in the variation and pole tables
+    assert md.count("\n| 1 A1 |") == 4  # one row per axis in the variation, pole, torque and drive-check tables
 
 
 def test_report_summary_matches_the_library(report_dir):
