@@ -90,7 +90,7 @@ def main() -> None:
     memory = [memory_of_torques(robot, k, args.rate) for k in (samples // 10, samples)]  # short first: peaks only grow
     trajectory = sine_trajectory(robot.n, samples, args.rate)
     print(f"UR5, {samples} samples ({args.hours} h at {args.rate:g} Hz); trajectory arrays "
-          f"{4 * trajectory.q.nbytes / 1e6:.0f} MB")
+          f"{(3 * trajectory.q.nbytes + trajectory.t.nbytes) / 1e6:.0f} MB")
 
     def h_alone():
         for _ in iter_inertia(robot, trajectory.q):
@@ -137,10 +137,12 @@ def main() -> None:
     print(f"torques per sample / H per sample:              {per_tau / per_h:6.2f}")
     print(f"(torques - H) per sample / H per sample:        {(per_tau - per_h) / per_h:6.2f}   (target <= 1)")
     print(f"torques' own share, H given / H per sample:     {per_share / per_h:6.2f}   (one H chunk, warm in cache)")
-    print(f"Python loop over pin.rnea / torques per sample: {per_loop / per_tau:6.1f}x slower")
-    print(f"pin.rneaInParallel / torques per sample:        {per_parallel / per_tau:6.1f}x slower")
+    print(f"Python loop over pin.rnea / torques (H included), per sample:  {per_loop / per_tau:6.2f}")
+    print(f"Python loop over pin.rnea / torques beyond H, per sample:      {per_loop / (per_tau - per_h):6.2f}")
+    print(f"pin.rneaInParallel / torques beyond H, per sample:             {per_parallel / (per_tau - per_h):6.2f}")
     for count, (arrays, growth) in zip((samples // 10, samples), memory, strict=True):
-        print(f"memory: {count} samples: trajectory arrays {arrays:.0f} MB, torques add {growth:.0f} MB at their peak")
+        print(f"memory: {count} samples: trajectory arrays {arrays:.0f} MB; computing the torques raises the peak "
+              f"RSS by {max(growth, 0.0):.0f} MB")
 
 
 if __name__ == "__main__":
