@@ -37,7 +37,7 @@ from inertia_study.cli.trajectory_options import (
 )
 from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD
 from inertia_study.io.resources import DEFAULT_TRAJECTORY
-from inertia_study.io.tables import fmt, matrix_table, table
+from inertia_study.io.tables import ZERO, fmt, matrix_table, table
 from inertia_study.io.writers.outputs import check_output, write_text_atomic
 from inertia_study.model.drives import FRAMES
 from inertia_study.model.units import element_units
@@ -306,8 +306,13 @@ def torque_report(robot, torques, checks) -> str:
         loads.append(f"tool wrench on the environment f = ({', '.join(f'{x:g}' for x in torques.wrench[:3])}) N, "
                      f"m = ({', '.join(f'{x:g}' for x in torques.wrench[3:])}) N m, world axes, at {torques.wrench_frame}")
     heads = ["H_ii qdd_i", "coupling", "Coriolis", "gravity", "friction", "external"]
-    rows = [[names[i], fmt(torques.link.peak[i]), fmt(torques.link.rms[i]),
-             *(fmt(torques.parts[part].peak[i]) for part in PARTS)] for i in range(robot.n)]
+    scale = float(max(torques.link.peak.max(), *(p.peak.max() for p in torques.parts.values())))
+
+    def small(x: float) -> str:  # zero up to rounding next to the largest torque, as in the tables above
+        return "~0" if 0 < abs(x) < ZERO * scale else fmt(x)
+
+    rows = [[names[i], small(torques.link.peak[i]), small(torques.link.rms[i]),
+             *(small(torques.parts[part].peak[i]) for part in PARTS)] for i in range(robot.n)]
     lines = [
         f"Joint torques, link side [N m; N for a prismatic axis]: {'; '.join(loads)}",
         "(peak = max |tau| over the trajectory; the parts' peaks are reached at different times)",

@@ -163,8 +163,9 @@ def _torques(s: dict) -> list:
         return []
     labels = [_label(i, names) for i in range(len(names))]
     parts = list(t["parts"])
-    rows = [[labels[i], fmt(t["link"]["peak"][i]), fmt(t["link"]["rms"][i]),
-             *(fmt(t["parts"][p]["peak"][i]) for p in parts)] for i in range(len(names))]
+    scale = max(max(t["link"]["peak"]), *(max(t["parts"][p]["peak"]) for p in parts))
+    rows = [[labels[i], _small(t["link"]["peak"][i], scale), _small(t["link"]["rms"][i], scale),
+             *(_small(t["parts"][p]["peak"][i], scale) for p in parts)] for i in range(len(names))]
     loads = f"gravity ({', '.join(f'{g:g}' for g in t['gravity'])}) m/s^2"
     if t["wrench"] is not None:
         w = t["wrench"]
