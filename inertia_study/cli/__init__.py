@@ -102,13 +102,17 @@ def root(
 FLAGS = {  # library parameter names (InertiaStudyError.parameters) -> the options that set them
     "at": "--at",
     "base": "--base",
+    "coulomb_speed": "--coulomb-speed",
     "drives": "--drives",
     "dt": "--dt",
     "fix": "--fix",
     "force": "--force",
     "frame": "--frame",
+    "gravity": "--gravity",
     "mask": "--model",
     "method": "--method",
+    "payload": "--payload",
+    "payload_sweep": "--payload-sweep",
     "resample": "--resample",
     "resample_period": "--resample",
     "samples": "--samples",
@@ -116,6 +120,8 @@ FLAGS = {  # library parameter names (InertiaStudyError.parameters) -> the optio
     "robot": "--robot",
     "time": "--time",
     "topic": "--topic",
+    "wrench": "--wrench",
+    "wrench_frame": "--wrench-frame",
 }
 
 

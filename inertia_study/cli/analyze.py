@@ -9,9 +9,23 @@ from typing import Annotated
 import numpy as np
 import typer
 
+from inertia_study.analysis.drive_check import check_drives
 from inertia_study.analysis.statistics import ElementStats, study_inertia
 from inertia_study.cli import app, user_errors, warn
 from inertia_study.cli.console import Progress, wrote
+from inertia_study.cli.load_options import (
+    CoulombSpeed,
+    Gravity,
+    PayloadFrame,
+    PayloadOption,
+    PayloadSweep,
+    Wrench,
+    WrenchFrame,
+    loads_of,
+    payload_robot,
+    payload_summary,
+    sweep_masses,
+)
 from inertia_study.cli.trajectory_options import (
     Base,
     End,
@@ -25,7 +39,7 @@ from inertia_study.cli.trajectory_options import (
 )
 from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD
 from inertia_study.io.resources import DEFAULT_TRAJECTORY
-from inertia_study.io.tables import fmt, matrix_table, table
+from inertia_study.io.tables import ZERO, fmt, matrix_table, table
 from inertia_study.io.writers.outputs import check_output, write_text_atomic
 from inertia_study.model.drives import FRAMES
 from inertia_study.model.units import element_units
@@ -73,19 +87,35 @@ def analyze(
     start: Start = None,
     end: End = None,
     base: Base = "auto",
+    payload: PayloadOption = None,
+    payload_frame: PayloadFrame = None,
+    payload_sweep: PayloadSweep = None,
+    wrench: Wrench = None,
+    wrench_frame: WrenchFrame = None,
+    gravity: Gravity = None,
+    coulomb_speed: CoulombSpeed = None,
 ) -> None:
     """Tabulate max |h| of every inertia-matrix element along a trajectory (the RL15 paper's Table 1).
 
-    Also the variation of each axis' effective inertia (min, max, max/min of the diagonal).
+    Also the variation of each axis' effective inertia (min, max, max/min of the diagonal), the
+    joint torques with their parts and the drive check of every axis (docs/torques.md).
     """
+    from inertia_study.analysis.torques import TorqueSink
+
     check_choice(frame, FRAMES, "--frame")
     check_choice(method, list(BACKENDS), "--method")
     if output is not None:
         check_output(output, force=True)
     options = trajectory_options(topic, fix, time, resample, start, end)
+    masses = sweep_masses(payload_sweep)
+    loads = loads_of(gravity, wrench, wrench_frame, coulomb_speed)
     if tool_frame is not None and not cartesian:
         raise typer.BadParameter("needs --cartesian", param_hint="--tool-frame")
-    robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits, base=base)
+    base_robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits,
+                                         base=base)
+    robot, carried = payload_robot(base_robot, payload, payload_frame, payload_sweep)
+    # a floating base gets no torques unless loads ask for them (then TorqueModel refuses them)
+    torque_sink = TorqueSink(robot, trajectory, loads) if loads is not None or not robot.base_dofs else None
     operational = None
     if cartesian:
         from inertia_study.analysis.cartesian import OperationalSpaceAccumulator
@@ -95,7 +125,7 @@ def analyze(
     if recording is None and spawn:
         raise typer.BadParameter("needs --rrd or --mcap", param_hint="--spawn")
     with Progress().stage("inertia matrices", total=trajectory.samples) as advance:
-        sinks = [chunk_counter(advance), *([operational] if operational else [])]
+        sinks = [chunk_counter(advance), *(s for s in (torque_sink, operational) if s is not None)]
         if recording is None:
             link_stats = study_inertia(robot, trajectory, method=method, sinks=sinks)
         else:
@@ -115,10 +145,31 @@ def analyze(
     for note in robot.notes:
         warn(note)
     operational_stats = operational.result() if operational else None
+    torques = None if torque_sink is None else torque_sink.result()
+    checks = [] if torques is None else check_drives(robot.drives, torques, link_stats, robot.joint_names)
+    sweep = None
+    if masses is not None:
+        from inertia_study.analysis.payload_sweep import sweep_inertia
+
+        sweep = sweep_inertia(base_robot, trajectory, masses, payload=carried, frame=payload_frame, loads=loads,
+                              method=method)
     if json_out:
-        text = json.dumps(summary(robot, trajectory, stats, method, cartesian=operational_stats), indent=1)
+        out = summary(robot, trajectory, stats, method, cartesian=operational_stats)
+        out.update(torque_outputs(torques, checks))
+        out["payload"] = payload_summary(carried, payload_frame, robot)
+        if sweep is not None:
+            out["payload_sweep"] = sweep_summary(sweep, robot, frame)
+        text = json.dumps(out, indent=1)
     else:
-        text = report(robot, trajectory, stats, cartesian=operational_stats)
+        described = payload_summary(carried, payload_frame, robot)
+        header = [] if described is None else [f"payload     {described['description']} in frame {described['frame']}"]
+        text = report(robot, trajectory, stats, header, cartesian=operational_stats)
+        if torques is not None:
+            text += "\n\n" + torque_report(robot, torques, checks)
+        elif robot.base_dofs:
+            text += "\n\ntorques     not computed: a floating base's axes are not driven"
+        if sweep is not None:
+            text += "\n\n" + sweep_report(sweep, robot, frame)
     if output is None:
         print(text)
     else:
@@ -155,7 +206,7 @@ def command_line(ctx: typer.Context) -> str:
 
 def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: str, method: str,
                  mcap: Path | None, rrd: Path | None, force: bool, command: str, sinks=()) -> ElementStats:
-    """The study with its recordings written by the study's sinks."""
+    """The study with its recordings written by the study's sinks (and ``sinks``, called first)."""
     from inertia_study.io.writers.recordings import (
         check_recordings,
         open_recordings,
@@ -168,7 +219,7 @@ def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: s
                             frame_meanings=FRAME_MEANING, command_line=command)
     with open_recordings(robot, trajectory, mcap=mcap, rrd=rrd, frame=frame, metadata=metadata,
                          attachments=recording_attachments(robot, path)) as writers:
-        return study_inertia(robot, trajectory, method=method, sinks=[*writers, *sinks])
+        return study_inertia(robot, trajectory, method=method, sinks=[*sinks, *writers])
 
 
 def matrix_list(values: np.ndarray) -> list[list[float]]:
@@ -213,8 +264,8 @@ def summary(robot, trajectory, stats: ElementStats, method: str, *, cartesian=No
     return out
 
 
-def report(robot, trajectory, stats: ElementStats, *, cartesian=None) -> str:
-    """The tables of ``analyze`` (with ``cartesian``: the operational-space inertia after them)."""
+def report(robot, trajectory, stats: ElementStats, header: list[str] | None = None, *, cartesian=None) -> str:
+    """The tables of ``analyze``; ``header`` lines go below the drives line; ``cartesian``: the operational-space inertia after them."""
     labels = [str(k + 1) for k in range(robot.n)]
     units = element_units(robot, stats.frame)
     unit_set = sorted({u for row in units for u in row})
@@ -230,6 +281,7 @@ def report(robot, trajectory, stats: ElementStats, *, cartesian=None) -> str:
     else:
         missing = [robot.joint_names[i] for i in range(robot.n) if not robot.drives.known[i]]
         lines.append(f"drives      {robot.drives.source}" + (f" (none for {', '.join(missing)}: r = 1, J_m = 0)" if missing else ""))
+    lines += header or []
     lines += [
         "",
         f"Maximum absolute value of each element [{', '.join(unit_set)}]",
@@ -276,3 +328,100 @@ def floating_report(robot, stats: ElementStats) -> list[str]:
 def rectangle_table(values: np.ndarray, rows: list[str], columns: list[str]) -> str:
     """A matrix with row and column labels."""
     return table(["", *columns], [[rows[i], *(fmt(x) for x in values[i])] for i in range(len(rows))])
+
+
+def torque_outputs(torques, checks) -> dict:
+    """The ``torque`` and ``drive_check`` entries of ``analyze --json`` (``null`` and ``[]`` without torques)."""
+    from inertia_study.analysis.drive_check import drive_check_summary
+    from inertia_study.analysis.torques import torque_summary
+
+    if torques is None:
+        return {"torque": None, "drive_check": []}
+    return {"torque": torque_summary(torques), "drive_check": drive_check_summary(checks)}
+
+
+def torque_report(robot, torques, checks) -> str:
+    """The torque and drive-check tables of ``analyze``."""
+    from inertia_study.analysis.drive_check import drive_check_summary
+    from inertia_study.dynamics.torque import PARTS
+
+    names = [f"{i + 1} {robot.joint_names[i]}" for i in range(robot.n)]
+    loads = [f"gravity ({', '.join(f'{g:g}' for g in torques.gravity)}) m/s^2"]
+    if torques.wrench is not None:
+        loads.append(f"tool wrench on the environment f = ({', '.join(f'{x:g}' for x in torques.wrench[:3])}) N, "
+                     f"m = ({', '.join(f'{x:g}' for x in torques.wrench[3:])}) N m, world axes, at {torques.wrench_frame}")
+    heads = ["H_ii qdd_i", "coupling", "Coriolis", "gravity", "friction", "external"]
+    scale = float(max(torques.link.peak.max(), *(p.peak.max() for p in torques.parts.values())))
+
+    def small(x: float) -> str:  # zero up to rounding next to the largest torque, as in the tables above
+        return "~0" if 0 < abs(x) < ZERO * scale else fmt(x)
+
+    rows = [[names[i], small(torques.link.peak[i]), small(torques.link.rms[i]),
+             *(small(torques.parts[part].peak[i]) for part in PARTS)] for i in range(robot.n)]
+    lines = [
+        f"Joint torques, link side [N m; N for a prismatic axis]: {'; '.join(loads)}",
+        "(peak = max |tau| over the trajectory; the parts' peaks are reached at different times)",
+        table(["axis", "peak", "RMS", *[f"peak {h}" for h in heads]], rows),
+        "",
+        "Drive check, motor side (gearbox efficiency applied; margin = 1 - value / limit)",
+    ]
+    rows = []
+    for row in drive_check_summary(checks):
+        m = row["margins"]
+        rows.append([names[row["axis"] - 1], limit_cell(row["peak_motor_torque"], row["max_torque"], m["peak_torque"]),
+                     limit_cell(row["rms_motor_torque"], row["rated_torque"], m["rms_torque"]),
+                     limit_cell(row["peak_motor_speed_rpm"], row["max_speed_rpm"], m["speed"]),
+                     limit_cell(row["inertia_ratio"], row["max_inertia_ratio"], m["inertia_ratio"]),
+                     fmt(row["peak_power"]), {True: "ok", False: "FAIL", None: "-"}[row["ok"]]])
+    lines.append(table(["axis", "peak tau_m / max [N m]", "RMS tau_m / rated [N m]", "peak speed / max [rpm]",
+                        "load/rotor inertia / limit", "peak power [W]", "check"], rows))
+    missing = [reason for row in checks for reason in row.not_checked]
+    if missing:
+        lines.append("not checked: " + "; ".join(missing))
+    return "\n".join(lines)
+
+
+def limit_cell(value, limit, margin) -> str:
+    """``value / limit (margin %)``, or the value alone when there is no limit."""
+    if value is None:
+        return "-"
+    if limit is None:
+        return fmt(value)
+    return f"{fmt(value)} / {fmt(limit)} ({100 * margin:+.3g} %)"
+
+
+def sweep_summary(points, robot, frame: str) -> dict:
+    """The ``payload_sweep`` object of ``analyze --json``: per mass, the diagonal in ``frame`` and the drive check."""
+    from inertia_study.analysis.drive_check import drive_check_summary
+    from inertia_study.analysis.torques import plain
+
+    out = []
+    for point in points:
+        stats = point.elements.referred(robot.drives, frame)
+        diagonal = stats.diagonal()
+        out.append({
+            "mass": point.mass,
+            "diagonal": {key: plain(value) for key, value in diagonal.items()},
+            "max_abs": plain(stats.max_abs),
+            "motor_torque": None if point.torques is None else {"peak": plain(point.torques.motor.peak),
+                                                                 "rms": plain(point.torques.motor.rms)},
+            "drive_check": drive_check_summary(point.drive_check),
+        })
+    return {"frame": frame, "masses": [p.mass for p in points], "points": out}
+
+
+def sweep_report(points, robot, frame: str) -> str:
+    """The payload sweep of ``analyze``: one column per mass."""
+    masses = [f"{p.mass:g} kg" for p in points]
+    rows = []
+    for i in range(robot.n):
+        label = f"{i + 1} {robot.joint_names[i]}"
+        diag = [p.elements.referred(robot.drives, frame).diagonal() for p in points]
+        rows.append([f"{label} max/min", *(f"{d['ratio'][i]:.4f}" for d in diag)])
+        rows.append([f"{label} max h_{i + 1}{i + 1}", *(fmt(d["max"][i]) for d in diag)])
+        if points[0].torques is not None:
+            rows.append([f"{label} peak tau_m [N m]", *(fmt(p.torques.motor.peak[i]) for p in points)])
+            rows.append([f"{label} drive check",
+                         *({True: "ok", False: "FAIL", None: "-"}[p.drive_check[i].ok] for p in points)])
+    return "\n".join([f"Payload sweep ({frame} frame): the study rerun for each payload mass",
+                      table(["", *masses], rows)])
