@@ -61,6 +61,18 @@ def test_viscous_friction_refers_like_the_diagonal_of_H(drives):
     assert np.array_equal(drives.viscous_in("motor"), drives.viscous)  # exact, not via r^2 / r^2
 
 
+def test_coefficients_refer_back_to_the_link_side(drives, H):
+    """``to_link`` undoes each frame's diagonal: inertia, viscous friction and controller gains alike."""
+    for frame in FRAMES:
+        np.testing.assert_allclose(drives.to_link(np.diagonal(drives.refer(H, frame), axis1=1, axis2=2), frame),
+                                   np.diagonal(H, axis1=1, axis2=2), rtol=1e-14)
+        np.testing.assert_allclose(drives.to_link(drives.viscous_in(frame), frame), drives.viscous_in("link"), rtol=1e-14)
+    # a motor-side stiffness k acting on the motor angle r q gives the joint torque r k r q (power balance)
+    k, q = 3.0, 0.01
+    motor_torque = k * drives.motor_speed(np.full(6, q))  # motor angle, scaled like a speed
+    np.testing.assert_allclose(drives.link_torque(motor_torque), drives.to_link(np.full(6, k), "motor") * q, rtol=1e-14)
+
+
 def test_reflected_inertia_is_the_link_side_rotor(drives):
     motor_diag = np.diag(drives.refer(np.diag(drives.reflected_inertia), "motor"))
     np.testing.assert_allclose(motor_diag, drives.rotor_inertia, rtol=1e-14)

@@ -165,6 +165,15 @@ class Drives:
             case Frame.MOTOR:
                 return self.viscous.copy()
 
+    def to_link(self, coefficient: np.ndarray, frame: str) -> np.ndarray:
+        """A per-axis coefficient ``(n,)`` of torque per motion given in ``frame``, as the link side sees it.
+
+        For an inertia, a viscous friction or a controller gain (torque per angle, per speed,
+        per angle-second): ``c r^2`` from ``motor``, ``c r`` from ``paper``, ``c`` from ``link``;
+        the inverse of the diagonal of :meth:`scale` (``to_link(viscous_in(f), f) == viscous_in("link")``).
+        """
+        return np.asarray(coefficient, dtype=float) / np.diag(self.scale(frame))
+
     def axis(self, i: int) -> dict[str, float | bool]:
         """The drive data of axis ``i`` as plain numbers (for tables and JSON)."""
         return {
