@@ -35,15 +35,16 @@ def test_report_writes_markdown_html_figures_and_summary(report_dir):
     assert sorted(p.name for p in out.iterdir()) == ["figures", "report.html", "report.md", "summary.json"]
     assert json.loads((out / "summary.json").read_text()) == summary
     md = (out / "report.md").read_text()
-    for heading in ("## Table 1", "## Effective inertia", "## Couplings", "## Simplified models", "## Pole spread"):
+    for heading in ("## Table 1", "## Effective inertia", "## Couplings", "## Simplified models", "## Pole spread",
+                    "## Closed loop"):
         assert heading in md
-    for name in ("time-series", "couplings", "model-errors", "pole-spread"):
+    for name in ("time-series", "couplings", "model-errors", "pole-spread", "closed-loop"):
         image = matplotlib.image.imread(out / "figures" / f"{name}.png")  # the real reader
         assert image.ndim == 3 and image.shape[0] > 100
         assert f"](figures/{name}.png)" in md
     page = (out / "report.html").read_text()
     uris = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
-    assert len(uris) == 4 and 'src="figures/' not in page  # self-contained
+    assert len(uris) == 5 and 'src="figures/' not in page  # self-contained
     assert matplotlib.image.imread(io.BytesIO(base64.b64decode(uris[0])), format="png").ndim == 3
     assert md.count("\n| 1 A1 |") == 2  # one row per axis in the variation and pole tables
 
@@ -116,14 +117,15 @@ def test_failed_report_leaves_nothing(small, tmp_path, monkeypatch):
 def test_export_then_load_and_show(tmp_path):
     out = tmp_path / "MODEL.json"
     result = run("export", "--robot", "rl15", "--trajectory", DEMO, "-o", out, "--bandwidth-hz", "5", "--at", "1.0",
-                 "--at", "6.5", "--dt", "0.001", "--model", "masked")
+                 "--at", "6.5", "--control-period", "0.002", "--model", "masked")
     assert result.exit_code == 0, result.output
     assert f"wrote {out}" in result.stdout
     model = inertia_study.load_model(out)
     assert [p.t for p in model.points] == pytest.approx([1.0, 6.5])
-    assert model.dt == 0.001 and model.axes[0].sampled["min"].dt == 0.001
+    assert model.dt == 0.002 and model.axes[0].sampled["min"].dt == 0.002
     assert model.export.models["exported"] == "masked"
-    np.testing.assert_allclose(model.axes[2].poles["nominal"].imag.max(), 2 * np.pi * 5 * np.sqrt(1 - 0.7**2), rtol=1e-7)
+    np.testing.assert_allclose(model.axes[2].continuous_poles["nominal"].imag.max(), 2 * np.pi * 5 * np.sqrt(1 - 0.7**2),
+                               rtol=1e-7)
     shown = run("model", out, "--json")
     assert shown.exit_code == 0, shown.output
     overview = json.loads(shown.stdout)
@@ -144,13 +146,22 @@ def test_export_then_load_and_show(tmp_path):
     (["--bandwidth-hz", "0"], "bandwidth must be > 0"),
     (["--damping", "0"], "damping must be > 0"),
     (["--at", "99"], "--at 99.0 s lies outside the trajectory"),
-    (["--dt", "0"], "--dt must be > 0"),
+    (["--control-period", "0"], "--control-period must be > 0"),
+    (["--control-period", "0.01"], "not below the Nyquist frequency"),
+    (["--filter-ratio", "0"], "--filter-ratio must be > 0"),
     (["--model", "tiny"], "model must be 'recommended' or one of full, masked"),
     (["--reference", "peak"], "reference must be one of rated, max, inertial"),
 ])
 def test_bad_options_give_one_line(tmp_path, args, fragment):
     assert_one_line_error(run("export", "-o", tmp_path / "m.json", *args), fragment)
     assert not (tmp_path / "m.json").exists()
+
+
+def test_deprecated_dt_still_sets_the_control_period(tmp_path):
+    result = run("export", "-o", tmp_path / "m.json", "--dt", "0.002")
+    assert result.exit_code == 0, result.output
+    assert "--dt is deprecated: use --control-period" in result.stderr
+    assert json.loads((tmp_path / "m.json").read_text())["dt"] == 0.002
 
 
 def test_bad_report_options_give_one_line(tmp_path):

@@ -38,7 +38,7 @@ def rl15_study():
 @pytest.fixture(scope="module")
 def exported(rl15_study, tmp_path_factory):
     path = tmp_path_factory.mktemp("model") / "MODEL.json"
-    write_model(path, build_export(rl15_study, bandwidth=2 * np.pi * 8, damping=0.8))
+    write_model(path, build_export(rl15_study, bandwidth_hz=8.0, damping=0.8))
     return path
 
 
@@ -48,30 +48,45 @@ def response(system, w):
 
 @pytest.mark.parametrize("J, B, w, zeta", [(2e-3, 0.0, 60.0, 0.7), (5e-4, 1e-3, 150.0, 1.0), (1.0, 2.0, 10.0, 0.3)])
 def test_pd_gains_place_the_poles(J, B, w, zeta):
-    gains = tune(J, B, bandwidth=w, damping=zeta)
+    gains = tune(J, B, bandwidth=w, damping=zeta)  # proper: derivative filter, its pole at -10 w
     want = requested_poles(w, zeta, "pd")
+    assert len(want) == 3 and want[0] == pytest.approx(-10 * w)
     np.testing.assert_allclose(closed_loop_poles(J, B, gains, "pd"), want, rtol=1e-7)
     G = ct.tf([1.0], [J, B, 0.0])
-    C = ct.tf([gains.kd, gains.kp], [1.0])
+    C = ct.tf([gains.kp * gains.tf + gains.kd, gains.kp], [gains.tf, 1.0])  # kp + kd s / (tf s + 1)
     np.testing.assert_allclose(np.sort_complex(ct.poles(ct.feedback(C * G, 1))), want, rtol=1e-7)
-    # independent route: Ackermann's formula on the state (angle, rate), u = -K x, gives K = (kp, kd)
+    # independent route: the closed loop's state matrix on (angle, rate, filter state xf), e = -angle
+    kp, kd, tf = gains.kp, gains.kd, gains.tf
+    A = np.array([[0.0, 1.0, 0.0],
+                  [-(kp + kd / tf) / J, -B / J, -kd / tf / J],  # u = kp e + kd (e - xf) / tf
+                  [-1.0 / tf, 0.0, -1.0 / tf]])  # tf xf' = e - xf
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(A)), want, rtol=1e-7)
+    # the ideal PD (filter_ratio = inf): Ackermann's formula on (angle, rate), u = -K x, gives K = (kp, kd)
+    ideal = tune(J, B, bandwidth=w, damping=zeta, filter_ratio=np.inf)
     A = np.array([[0.0, 1.0], [0.0, -B / J]])
-    K = ct.acker(A, np.array([[0.0], [1.0 / J]]), want)
-    np.testing.assert_allclose(np.ravel(K), [gains.kp, gains.kd], rtol=1e-9)
+    K = ct.acker(A, np.array([[0.0], [1.0 / J]]), requested_poles(w, zeta, "pd", filter_ratio=np.inf))
+    np.testing.assert_allclose(np.ravel(K), [ideal.kp, ideal.kd], rtol=1e-9)
+    assert ideal.tf == 0.0
+    # a filter far above the pair gives back the ideal gains
+    far = tune(J, B, bandwidth=w, damping=zeta, filter_ratio=1e6)
+    np.testing.assert_allclose([far.kp, far.kd], [ideal.kp, ideal.kd], rtol=1e-5)
 
 
 def test_pid_gains_place_the_poles():
     J, B, w, zeta, a = 3e-3, 1e-3, 40.0, 0.6, 0.5
     gains = tune(J, B, bandwidth=w, damping=zeta, controller="pid", integral_ratio=a)
     want = requested_poles(w, zeta, "pid", a)
+    assert len(want) == 4
     G = ct.tf([1.0], [J, B, 0.0])
-    C = ct.tf([gains.kd, gains.kp, gains.ki], [1.0, 0.0])
+    kp, kd, ki, tf = gains.kp, gains.kd, gains.ki, gains.tf
+    C = ct.tf([kp * tf + kd, kp + ki * tf, ki], [tf, 1.0, 0.0])
     np.testing.assert_allclose(np.sort_complex(ct.poles(ct.feedback(C * G, 1))), want, rtol=1e-7)
     assert gains.kind == "pid"
 
 
 @pytest.mark.parametrize("kwargs", [dict(bandwidth=0.0, damping=0.7), dict(bandwidth=10.0, damping=-1.0),
-                                    dict(bandwidth=10.0, damping=0.7, controller="lqr")])
+                                    dict(bandwidth=10.0, damping=0.7, controller="lqr"),
+                                    dict(bandwidth=10.0, damping=0.7, filter_ratio=0.0)])
 def test_bad_tuning_requests(kwargs):
     with pytest.raises(TuningError):
         tune(1.0, 0.0, **kwargs)
@@ -91,19 +106,26 @@ def test_loaded_plants_equal_those_built_directly(rl15_study, exported):
         for bound in ("min", "nominal", "max"):
             G = ct.tf([1.0], [J[bound], robot.drives.viscous[i], 0.0])
             np.testing.assert_allclose(response(axis.plant[bound], W), response(G, W), rtol=1e-12)
-            dt = rl15_study.trajectory.period
+            dt = model.dt
             Gd = ct.sample_system(G, dt, "zoh")
             z = np.exp(1j * W[W < np.pi / dt] * dt)
             np.testing.assert_allclose([axis.sampled[bound](x) for x in z], [Gd(x) for x in z], rtol=1e-9)
             assert axis.plant[bound].input_labels == [f"tau_{axis.name}"]
             assert axis.plant[bound].output_labels == [f"theta_{axis.name}"]
-        assert axis.sampled["min"].dt == pytest.approx(0.005, rel=1e-9)
+        assert axis.sampled["min"].dt == pytest.approx(0.001, rel=1e-9)  # the control period, not the trajectory's
         gains = tune(J["nominal"], robot.drives.viscous[i], bandwidth=2 * np.pi * 8, damping=0.8)
-        np.testing.assert_allclose([axis.gains.kp, axis.gains.kd], [gains.kp, gains.kd], rtol=1e-12)
-        np.testing.assert_allclose(axis.poles["nominal"], requested_poles(2 * np.pi * 8, 0.8, "pd"), rtol=1e-7)
-        np.testing.assert_allclose(axis.poles["max"], closed_loop_poles(J["max"], 0.0, gains, "pd"), rtol=1e-7)
-        # a PD on a double integrator never crosses -180 deg: infinite gain margin, positive phase margin
-        assert np.isinf(axis.margins["min"].gain_margin) and axis.margins["max"].phase_margin > 0
+        np.testing.assert_allclose([axis.gains.kp, axis.gains.kd, axis.gains.tf], [gains.kp, gains.kd, gains.tf],
+                                   rtol=1e-12)
+        np.testing.assert_allclose(axis.continuous_poles["nominal"], requested_poles(2 * np.pi * 8, 0.8, "pd"), rtol=1e-7)
+        np.testing.assert_allclose(axis.continuous_poles["max"], closed_loop_poles(J["max"], 0.0, gains, "pd"), rtol=1e-7)
+        # a filtered PD (phase lead) on a double integrator never crosses -180 deg: infinite gain margin
+        assert np.isinf(axis.continuous_margins["min"].gain_margin)
+        # sampling, hold and one period of delay cost phase, about 1.5 w T at the crossover, and give a finite gain margin
+        for bound in ("min", "nominal", "max"):
+            sampled, continuous = axis.margins[bound], axis.continuous_margins[bound]
+            lag = np.degrees(1.5 * continuous.gain_crossover * model.dt)
+            assert sampled.phase_margin == pytest.approx(continuous.phase_margin - lag, abs=0.25 * lag)
+            assert 1 < sampled.gain_margin < np.inf
         # the smaller inertia gives the faster loop
         assert axis.bandwidth["min"] >= axis.bandwidth["max"] * (1 - 1e-9)
 
@@ -146,11 +168,14 @@ def test_round_trip_keeps_every_number(rl15_study, exported):
 
 
 def test_retuning_at_load(exported):
-    model = inertia_study.load_model(exported, bandwidth=30.0, damping=1.0, controller="pid")
-    assert model.controller == "pid"
+    model = inertia_study.load_model(exported, bandwidth_hz=30.0 / (2 * np.pi), damping=1.0, controller="pid")
+    assert model.kind == "pid" and model.bandwidth == pytest.approx(30.0)
     for axis in model.axes:
         # a triple pole: rounding moves the roots by about (machine eps)^(1/3) relative
-        np.testing.assert_allclose(axis.poles["nominal"], requested_poles(30.0, 1.0, "pid"), rtol=1e-4, atol=1e-6)
+        np.testing.assert_allclose(axis.continuous_poles["nominal"], requested_poles(30.0, 1.0, "pid"), rtol=1e-4, atol=1e-6)
+    with pytest.warns(DeprecationWarning, match="bandwidth_hz"):  # the old keyword [rad/s] still works
+        old = inertia_study.load_model(exported, bandwidth=30.0, damping=1.0, controller="pid")
+    np.testing.assert_allclose([a.gains.kp for a in old.axes], [a.gains.kp for a in model.axes], rtol=1e-12)
 
 
 def test_motor_frame_needs_drive_data(tmp_path):
@@ -190,7 +215,7 @@ def _set(keys, value):
 
 
 @pytest.mark.parametrize("change, message", [
-    (_set(["version"], 2), "version 2 is not supported"),
+    (_set(["version"], 1), "version 1 is not supported"),
     (_set(["format"], "something"), "not an inertia-study model"),
     (_set(["mask", 0, 5], lambda v: not v), "mask must be symmetric"),
     (_set(["elements", "nominal", 0, 0], 99.0), "not within [min"),
@@ -243,21 +268,82 @@ def test_gear_ratio_reaches_the_control_model(rl15_study, exported, tmp_path):
     assert inertia_study.load_model(doubled).axis("A1").gear_ratio == 2 * model.axis("A1").gear_ratio
 
 
-def test_dt_source_names_the_parameter_and_old_files_still_read(rl15_study, exported, tmp_path):
-    assert read_model(exported).dt_source == "trajectory median period"
+def test_dt_is_the_control_period_and_names_its_parameter(rl15_study, exported, tmp_path):
+    assert read_model(exported).dt == 0.001 and read_model(exported).dt_source == "default control period"
     path = tmp_path / "dt.json"
-    write_model(path, build_export(rl15_study, dt=0.001))
-    assert json.loads(path.read_text())["dt_source"] == "dt"
-    old = edit(path, tmp_path, _set(["dt_source"], "--dt"))  # what files said before
-    assert read_model(old).dt_source == "dt"
+    write_model(path, build_export(rl15_study, control_period=0.002))
+    assert json.loads(path.read_text())["dt_source"] == "control_period"
+    with pytest.warns(DeprecationWarning, match="control_period"):  # the old keyword still works
+        assert build_export(rl15_study, dt=0.002).dt == 0.002
 
 
 def test_export_errors_name_parameters_not_flags(rl15_study):
     from inertia_study.cli import FLAGS
     from inertia_study.control.export import ExportError
 
-    for kwargs, parameter in ((dict(dt=0.0), "dt"), (dict(at=[99.0]), "at"), (dict(mask="tiny"), "mask")):
+    for kwargs, parameter in ((dict(control_period=0.0), "control_period"), (dict(at=[99.0]), "at"),
+                              (dict(mask="tiny"), "mask")):
         with pytest.raises(ExportError) as err:
             build_export(rl15_study, **kwargs)
         assert err.value.parameters == (parameter,) and "--" not in str(err.value)
         assert str(err.value).startswith(parameter) and err.value.spelled(FLAGS).startswith(FLAGS[parameter])
+
+
+def test_named_mimo_systems_against_an_independent_state_space(exported):
+    """plant, controller and closed_loop (ct.interconnect) at an operating point, continuous and sampled."""
+    from scipy.linalg import expm
+
+    from inertia_study.control.discrete import tustin
+
+    model = inertia_study.load_model(exported)
+    names = model.joint_names
+    n, dt = len(names), model.dt
+    M = model.points[1].inertia
+    B = np.diag(model.export.viscous)
+    Minv = np.linalg.inv(M)
+    g = [a.gains for a in model.axes]
+    Kp, Kd, Tf = (np.diag([getattr(x, k) for x in g]) for k in ("kp", "kd", "tf"))
+    Id, Z = np.eye(n), np.zeros((n, n))
+    P, C, T = model.plant(1), model.controller(), model.closed_loop(1)
+    assert P.input_labels == [f"tau_{j}" for j in names] and P.output_labels == [f"theta_{j}" for j in names]
+    assert C.input_labels == [f"e_{j}" for j in names] and C.output_labels == [f"tau_{j}" for j in names]
+    assert T.input_labels == [f"theta_ref_{j}" for j in names] and T.output_labels == [f"theta_{j}" for j in names]
+    for system in (P, C, T, model.closed_loop(1, discrete=True)):
+        assert ct.ss(system).nstates == system.nstates  # each converts to a plain StateSpace
+    np.testing.assert_allclose(np.sort(ct.poles(C).real), np.sort(-1.0 / np.diag(Tf)), rtol=1e-12)
+    # continuous: states (theta, omega, xf), u = Kp e + Kd (e - xf) / Tf, Tf xf' = e - xf, e = -theta
+    Tfi = np.linalg.inv(Tf)
+    A = np.block([[Z, Id, Z], [-Minv @ (Kp + Kd @ Tfi), -Minv @ B, -Minv @ Kd @ Tfi], [-Tfi, Z, -Tfi]])
+    np.testing.assert_allclose(np.sort_complex(ct.poles(T)), np.sort_complex(np.linalg.eigvals(A)), rtol=1e-8)
+    np.testing.assert_allclose(ct.dcgain(T), Id, atol=1e-9)  # type-1 loops: no steady-state error
+    # sampled: plant by zero-order hold (matrix exponential), controller by Tustin, one period of delay
+    Ap = np.block([[Z, Id], [Z, -Minv @ B]])
+    Bp = np.vstack([Z, Minv])
+    E = expm(np.block([[Ap, Bp], [np.zeros((n, 3 * n))]]) * dt)
+    Adp, Bdp, Cp = E[:2 * n, :2 * n], E[:2 * n, 2 * n:], np.hstack([Id, Z])
+    Ac, Bc, Cc, Dc = tustin(-Tfi, Tfi, -Kd @ Tfi, Kp + Kd @ Tfi, dt)
+    Ad = np.block([[Adp, np.zeros((2 * n, n)), Bdp], [-Bc @ Cp, Ac, Z], [-Dc @ Cp, Cc, Z]])
+    Td = model.closed_loop(1, discrete=True)
+    assert Td.dt == dt
+    np.testing.assert_allclose(np.sort_complex(ct.poles(Td)), np.sort_complex(np.linalg.eigvals(Ad)), rtol=1e-7, atol=1e-9)
+    assert np.abs(ct.poles(Td)).max() < 1  # stable with the delay
+
+
+def test_axes_and_points_by_name_or_index_and_short_reprs(exported):
+    from inertia_study.control.model import IndexOutOfRange
+    from inertia_study.errors import JointNotFound
+
+    model = inertia_study.load_model(exported)
+    assert model.axis("A1") is model.axis(0) is model.axes[0]
+    assert model.point(1) is model.points[1]
+    with pytest.raises(KeyError, match=r"joint 'A7' is not in the model \(joints: A1, A2, A3, A4, A5, A6\)"):
+        model.axis("A7")
+    with pytest.raises(JointNotFound):
+        model.axis("a1")
+    with pytest.raises(IndexError, match="axis index 6 is outside 0 .. 5"):
+        model.axis(6)
+    with pytest.raises(IndexOutOfRange, match="operating point 9 is not an index 0 .. 4"):
+        model.plant(9)
+    for thing in (model, model.axes[0], model.points[0]):
+        assert len(repr(thing)) < 250 and "\n" not in repr(thing)
+    assert repr(model).startswith("ControlModel(rl15: 6 axes A1 .. A6, motor frame, pd at 8 Hz")

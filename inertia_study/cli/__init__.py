@@ -28,8 +28,12 @@ app = typer.Typer(
 
 FLAGS = {  # library parameter names (InertiaStudyError.parameters) -> the options that set them
     "at": "--at",
+    "bandwidth_hz": "--bandwidth-hz",
+    "compensation": "--compensation",
+    "control_period": "--control-period",
     "drives": "--drives",
     "dt": "--dt",
+    "filter_ratio": "--filter-ratio",
     "fix": "--fix",
     "force": "--force",
     "frame": "--frame",
@@ -37,7 +41,10 @@ FLAGS = {  # library parameter names (InertiaStudyError.parameters) -> the optio
     "method": "--method",
     "resample": "--resample",
     "resample_period": "--resample",
+    "substeps": "--substeps",
     "time": "--time",
+    "tool": "--tool",
+    "tool_budget_mm": "--tool-budget-mm",
     "topic": "--topic",
 }
 
@@ -70,7 +77,7 @@ def user_errors(func: Callable[..., Any]) -> Callable[..., Any]:
 
 def _register() -> None:
     # each module adds its commands to ``app``
-    from inertia_study.cli import analyze, methods, report, robots, trajectory, view  # noqa: F401
+    from inertia_study.cli import analyze, methods, report, robots, simulate, trajectory, view  # noqa: F401
 
 
 _register()

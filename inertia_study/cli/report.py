@@ -45,6 +45,10 @@ Nominal = Annotated[str, typer.Option(help="Constant diagonal / nominal inertia:
 Blocks = Annotated[str, typer.Option(help="Block-diagonal model: 'auto' (from the coupling structure) or e.g. 1-3/4-6.")]
 Reference = Annotated[str, typer.Option(help="Reference torque: rated or max motor torque (times |r|), or inertial (peak of H qdd).")]
 BandwidthHz = Annotated[float, typer.Option(help="Closed-loop natural frequency of the per-axis controllers [Hz].")]
+FilterRatio = Annotated[float, typer.Option(
+    help="Derivative filter: its closed-loop pole at this many times the bandwidth (inf: no filter, improper).")]
+ControlPeriod = Annotated[float, typer.Option(
+    help="Period of the sampled controller [s], separate from the trajectory's sample period.")]
 Damping = Annotated[float, typer.Option(help="Damping ratio of the per-axis controllers.")]
 Controller = Annotated[str, typer.Option(help="pd or pid.")]
 StrictLimits = Annotated[bool, typer.Option(help="Positions outside joint limits are an error, not a warning.")]
@@ -77,6 +81,20 @@ def run_study(robot_spec: str | None, trajectory_file: Path, drives: Path | None
     return study
 
 
+def simulation_options(**choices):
+    """The closed-loop options, checked."""
+    from inertia_study.control.simulation.study import SimulationOptions
+
+    return SimulationOptions(**choices)
+
+
+def warn_closed_loop(closed_loop) -> None:
+    """Each model's warnings (saturation that never ends, divergence) on stderr, one line each."""
+    for run in closed_loop.runs:
+        for line in run.warnings:
+            warn(f"closed loop, model {run.name}: {line}")
+
+
 @app.command("export")
 @user_errors
 def export(
@@ -88,10 +106,12 @@ def export(
     mask: Annotated[str, typer.Option(
         "--model", help="Mask to export: recommended, full, masked, block, diagonal, constant.")] = "recommended",
     at: Annotated[list[float] | None, typer.Option(help="Time in s of an operating point of the coupled model (repeatable).")] = None,
-    dt: Annotated[float | None, typer.Option(help="Period of the sampled plants in s (default: the trajectory's).")] = None,
+    control_period: ControlPeriod = 0.001,
+    dt: Annotated[float | None, typer.Option(hidden=True, help="Deprecated: --control-period.")] = None,
     bandwidth_hz: BandwidthHz = 10.0,
     damping: Damping = 0.7,
     controller: Controller = "pd",
+    filter_ratio: FilterRatio = 10.0,
     torque_share: TorqueShare = 0.01,
     coupling: Coupling = 0.1,
     budget: Budget = 0.05,
@@ -116,13 +136,16 @@ def export(
 
     check_choice(frame, EXPORT_FRAMES, "--frame")
     check_output(output, force=True)
-    check_request(2 * np.pi * bandwidth_hz, damping, controller)
+    check_request(2 * np.pi * bandwidth_hz, damping, controller, filter_ratio=filter_ratio)
+    if dt is not None:
+        warn("--dt is deprecated: use --control-period (the period of the sampled controller and plants)")
+        control_period = dt
     reading = trajectory_options(topic, fix, time, resample, start, end)
     study = run_study(robot_spec, trajectory_file, drives, method, strict_limits, reading, needs_drives=frame == "motor",
                       torque_share=torque_share, coupling=coupling, budget=budget, budget_metric=budget_on,
                       nominal=nominal, blocks=blocks, reference=reference)
-    export = build_export(study, frame=frame, at=at, dt=dt, bandwidth=2 * np.pi * bandwidth_hz, damping=damping,
-                          controller=controller, mask=mask)
+    export = build_export(study, frame=frame, at=at, control_period=control_period, bandwidth_hz=bandwidth_hz,
+                          damping=damping, controller=controller, filter_ratio=filter_ratio, mask=mask)
     write_model(output, export)
     print(f"wrote {output}: {export.n} axes, {export.frame} frame, model {export.models.exported} "
           f"({int((export.mask.sum() - export.n) // 2)} coupling pairs kept), {len(export.samples)} operating points; "
@@ -141,6 +164,11 @@ def report(
     bandwidth_hz: BandwidthHz = 10.0,
     damping: Damping = 0.7,
     controller: Controller = "pd",
+    filter_ratio: FilterRatio = 10.0,
+    simulate: Annotated[bool, typer.Option(help="Add the closed-loop section: every model simulated on the robot.")] = True,
+    control_period: ControlPeriod = 0.001,
+    compensation: Annotated[str, typer.Option(help="Closed loop: feedforward compensation full, gravity or none.")] = "full",
+    tool_budget_mm: Annotated[float, typer.Option(help="Closed loop: worst tool error a recommended model may reach [mm].")] = 0.1,
     torque_share: TorqueShare = 0.01,
     coupling: Coupling = 0.1,
     budget: Budget = 0.05,
@@ -163,11 +191,24 @@ def report(
 
     check_choice(frame, FRAMES, "--frame")
     check_report_target(output)
-    check_request(2 * np.pi * bandwidth_hz, damping, controller)
+    check_request(2 * np.pi * bandwidth_hz, damping, controller, filter_ratio=filter_ratio)
+    options = simulation_options(control_period=control_period, bandwidth_hz=bandwidth_hz, damping=damping,
+                                 controller=controller, filter_ratio=filter_ratio, compensation=compensation,
+                                 tool_budget_mm=tool_budget_mm) if simulate else None
     reading = trajectory_options(topic, fix, time, resample, start, end)
     study = run_study(robot_spec, trajectory_file, drives, method, strict_limits, reading, torque_share=torque_share, coupling=coupling,
                       budget=budget, budget_metric=budget_on, nominal=nominal, blocks=blocks, reference=reference)
-    result = build_report(study, frame=frame, bandwidth=2 * np.pi * bandwidth_hz, damping=damping, controller=controller)
+    closed_loop = None
+    if options is not None:
+        if study.robot.base_dofs:
+            warn(f"robot {study.robot.name!r} has a floating base: no closed-loop section (fixed-base arms only)")
+        else:
+            from inertia_study.control.simulation.study import simulate_study
+
+            closed_loop = simulate_study(study, options)
+            warn_closed_loop(closed_loop)
+    result = build_report(study, frame=frame, bandwidth_hz=bandwidth_hz, damping=damping, controller=controller,
+                          filter_ratio=filter_ratio, closed_loop=closed_loop)
     write_report(output, result)
     if json_out:
         print(json.dumps(result.summary, indent=1, allow_nan=False))

@@ -13,25 +13,35 @@ Frames: ``motor`` (torque and angle of each motor; the diagonal is the effective
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
 from inertia_study.analysis.coupling.metrics import VariationThresholds
-from inertia_study.control.tuning import CONTROLLERS, Gains, check_request, closed_loop_poles, tune
+from inertia_study.control.tuning import (
+    CONTROLLERS,
+    FILTER_RATIO,
+    Gains,
+    check_request,
+    check_sampling,
+    closed_loop_poles,
+    tune,
+)
 from inertia_study.dynamics.inertia import inertia_matrices
 from inertia_study.errors import InertiaStudyError
 from inertia_study.model.drives import Frame
 from inertia_study.version import __version__
 
 FORMAT = "inertia-study-model"
-VERSION = 1
+VERSION = 2  # 2: proper controllers (derivative filter), dt is the control period
 EXPORT_FRAMES = (Frame.MOTOR.value, Frame.LINK.value)
 BOUNDS = ("min", "nominal", "max")
 RTOL = 1e-9  # relative tolerance of the consistency checks (JSON keeps 17 digits)
-DT_GIVEN = "dt"  # dt_source when the caller gave the period
-DT_MEDIAN = "trajectory median period"  # dt_source otherwise
+DT_GIVEN = "control_period"  # dt_source when the caller gave the period
+DT_DEFAULT = "default control period"  # dt_source otherwise
+DEFAULT_CONTROL_PERIOD = 1e-3  # [s]
 
 
 class MissingDriveData(InertiaStudyError, ValueError):
@@ -175,9 +185,10 @@ class ControllerSpec:
         bandwidth: natural frequency of the placed pair [rad/s].
         damping: its damping ratio [-].
         integral_ratio: PID real pole at ``-integral_ratio * bandwidth``.
-        gains: one :class:`~inertia_study.control.tuning.Gains` per axis.
-        poles: closed-loop poles per bound (``min``, ``nominal``, ``max`` inertia), a list
-            of ``(n,)``-long lists of complex arrays.
+        gains: one :class:`~inertia_study.control.tuning.Gains` per axis (with the filter's ``tf``).
+        poles: continuous closed-loop poles per bound (``min``, ``nominal``, ``max`` inertia),
+            a list of ``(n,)``-long lists of complex arrays (the filter's pole included).
+        filter_ratio: the derivative filter's closed-loop pole at ``-filter_ratio * bandwidth``.
 
     """
 
@@ -187,6 +198,12 @@ class ControllerSpec:
     integral_ratio: float
     gains: tuple[Gains, ...]
     poles: dict[str, tuple[np.ndarray, ...]]
+    filter_ratio: float = FILTER_RATIO
+
+    @property
+    def bandwidth_hz(self) -> float:
+        """The natural frequency [Hz]."""
+        return self.bandwidth / (2 * np.pi)
 
 
 @dataclass(frozen=True)
@@ -207,8 +224,8 @@ class ModelExport:
         ratio, variation: ``max/min`` of each diagonal element and its wording.
         thresholds: the coupling thresholds, budget and options used.
         models: per simplified model its errors, the recommended and the exported one.
-        dt, dt_source: sample period of the sampled plants [s] and where it came from
-            (:data:`DT_GIVEN`: the caller's ``dt``; :data:`DT_MEDIAN`).
+        dt, dt_source: the control period [s], at which every system is sampled, and where it
+            came from (:data:`DT_GIVEN`: the caller's ``control_period``; :data:`DT_DEFAULT`).
         samples: the coupled model's operating points.
         controller: the tuned per-axis controllers.
         source: the run: robot, files, samples, duration, method, tool version.
@@ -294,18 +311,34 @@ def frame_statistics(study, frame: str, mask: np.ndarray, nominal: str) -> dict[
 
 
 def tune_axes(inertia: dict[str, np.ndarray], viscous: np.ndarray, *, bandwidth: float, damping: float,
-              controller: str, integral_ratio: float) -> ControllerSpec:
-    """Tune every axis on its nominal inertia; poles at the min, nominal and max inertia."""
+              controller: str, integral_ratio: float, filter_ratio: float = FILTER_RATIO) -> ControllerSpec:
+    """Tune every axis on its nominal inertia (bandwidth [rad/s]); poles at the min, nominal and max inertia."""
     gains = tuple(
         tune(inertia["nominal"][i], viscous[i], bandwidth=bandwidth, damping=damping,
-             controller=controller, integral_ratio=integral_ratio)
+             controller=controller, integral_ratio=integral_ratio, filter_ratio=filter_ratio)
         for i in range(len(viscous))
     )
     poles = {
         bound: tuple(closed_loop_poles(inertia[bound][i], viscous[i], gains[i], controller) for i in range(len(viscous)))
         for bound in BOUNDS
     }
-    return ControllerSpec(controller, float(bandwidth), float(damping), float(integral_ratio), gains, poles)
+    return ControllerSpec(controller, float(bandwidth), float(damping), float(integral_ratio), gains, poles,
+                          float(filter_ratio))
+
+
+def bandwidth_in_rad(bandwidth_hz: float | None, bandwidth: float | None, default_hz: float) -> float:
+    """The natural frequency [rad/s] from ``bandwidth_hz`` [Hz], or from the deprecated ``bandwidth`` [rad/s].
+
+    Every public function takes the bandwidth in Hz as ``bandwidth_hz`` (the unit of the command
+    line too); ``bandwidth=`` in rad/s still works, with a :class:`DeprecationWarning`.
+    """
+    if bandwidth is not None:
+        if bandwidth_hz is not None:
+            raise ExportError("give {bandwidth_hz} [Hz] or the deprecated bandwidth [rad/s], not both",
+                              parameters=("bandwidth_hz",))
+        warnings.warn("bandwidth= [rad/s] is deprecated: pass bandwidth_hz= [Hz]", DeprecationWarning, stacklevel=3)
+        return float(bandwidth)
+    return 2 * np.pi * float(default_hz if bandwidth_hz is None else bandwidth_hz)
 
 
 def build_export(
@@ -313,25 +346,32 @@ def build_export(
     *,
     frame: str = "motor",
     at: list[float] | None = None,
-    dt: float | None = None,
-    bandwidth: float = 2 * np.pi * 10.0,
+    control_period: float | None = None,
+    bandwidth_hz: float | None = None,
     damping: float = 0.7,
     controller: str = "pd",
     integral_ratio: float = 1.0,
+    filter_ratio: float = FILTER_RATIO,
     mask: str = "recommended",
+    dt: float | None = None,
+    bandwidth: float | None = None,
 ) -> ModelExport:
     """The MODEL.json contents for ``study`` (a :class:`~inertia_study.analysis.coupling.study.CouplingStudy`).
 
     Args:
         frame: ``motor`` (needs drive data on every axis) or ``link``.
         at: times [s] of the coupled model's operating points (default: :func:`chosen_samples`).
-        dt: period of the sampled plants [s] (default: the trajectory's median period).
+        control_period: the controller's sample period, at which every system is sampled [s]
+            (default :data:`DEFAULT_CONTROL_PERIOD`, 1 ms; not the trajectory's period).
         study: the coupling study.
-        bandwidth: natural frequency of the placed closed-loop pair [rad/s].
+        bandwidth_hz: natural frequency of the placed closed-loop pair [Hz] (default 10).
         damping: damping ratio of the pair [-].
         controller: ``pd`` or ``pid``.
         integral_ratio: the PID's real pole at ``-integral_ratio * bandwidth``.
+        filter_ratio: the derivative filter's closed-loop pole at ``-filter_ratio * bandwidth``.
         mask: the simplified model whose mask is exported (``recommended`` or a model name).
+        dt: deprecated name of ``control_period``.
+        bandwidth: deprecated, the natural frequency in rad/s.
 
     """
     robot, trajectory, options = study.robot, study.trajectory, study.options
@@ -339,10 +379,14 @@ def build_export(
         raise ExportError(f"export frame must be one of {', '.join(EXPORT_FRAMES)}, found {frame!r}")
     if frame == "motor":
         require_drives(robot)
-    check_request(bandwidth, damping, controller, integral_ratio)
-    period = trajectory.period if dt is None else float(dt)
+    w = bandwidth_in_rad(bandwidth_hz, bandwidth, 10.0)
+    check_request(w, damping, controller, integral_ratio, filter_ratio)
+    if dt is not None:
+        warnings.warn("dt= is deprecated: pass control_period=", DeprecationWarning, stacklevel=2)
+        control_period = dt if control_period is None else control_period
+    period = DEFAULT_CONTROL_PERIOD if control_period is None else float(control_period)
     if not (np.isfinite(period) and period > 0):
-        raise ExportError(f"{{dt}} must be > 0 s, found {dt!r}", parameters=("dt",))
+        raise ExportError(f"{{control_period}} must be > 0 s, found {control_period!r}", parameters=("control_period",))
     drives = robot.drives
     chosen = study.recommended if mask == "recommended" else mask
     names = [simplified.name for simplified in study.models]
@@ -353,6 +397,9 @@ def build_export(
     elements = frame_statistics(study, frame, kept, options.nominal)
     viscous = drives.viscous_in(frame)
     inertia = {bound: np.diag(elements[bound]).copy() for bound in BOUNDS}
+    spec = tune_axes(inertia, viscous, bandwidth=w, damping=damping, controller=controller,
+                     integral_ratio=integral_ratio, filter_ratio=filter_ratio)
+    check_sampling(w, period, spec.gains, robot.joint_names)
     picks = chosen_samples(study, at)
     index = np.array([k for k, _ in picks], dtype=np.int64)
     matrices = inertia_matrices(robot, trajectory.q[index], frame=frame, method=study.method)
@@ -374,13 +421,12 @@ def build_export(
         thresholds=export_thresholds(options),
         models=model_selection(study, chosen),
         dt=period,
-        dt_source=DT_MEDIAN if dt is None else DT_GIVEN,
+        dt_source=DT_DEFAULT if control_period is None else DT_GIVEN,
         samples=tuple(
             SamplePoint(int(k), float(trajectory.t[k]), reason, trajectory.q[k].copy(), matrices[m])
             for m, (k, reason) in enumerate(picks)
         ),
-        controller=tune_axes(inertia, viscous, bandwidth=bandwidth, damping=damping,
-                             controller=controller, integral_ratio=integral_ratio),
+        controller=spec,
         source=run_source(study),
         units=units_dict(frame, robot.joint_types),
     )
@@ -550,7 +596,7 @@ def _check_controller(export: ModelExport) -> None:
     if spec.kind not in CONTROLLERS:
         raise InconsistentModel(f"controller.kind must be one of {', '.join(CONTROLLERS)}, found {spec.kind!r}")
     try:
-        check_request(spec.bandwidth, spec.damping, spec.kind, spec.integral_ratio)
+        check_request(spec.bandwidth, spec.damping, spec.kind, spec.integral_ratio, spec.filter_ratio)
     except InertiaStudyError as err:
         raise InconsistentModel(f"controller: {err}") from None
     if len(spec.gains) != export.n:
@@ -558,11 +604,12 @@ def _check_controller(export: ModelExport) -> None:
     nominal = export.inertia("nominal")
     for i, gains in enumerate(spec.gains):
         expected = tune(nominal[i], export.viscous[i], bandwidth=spec.bandwidth, damping=spec.damping,
-                        controller=spec.kind, integral_ratio=spec.integral_ratio)
-        if not _close([gains.kp, gains.kd, gains.ki], [expected.kp, expected.kd, expected.ki]):
+                        controller=spec.kind, integral_ratio=spec.integral_ratio, filter_ratio=spec.filter_ratio)
+        if not (_close([gains.kp, gains.kd, gains.ki], [expected.kp, expected.kd, expected.ki])
+                and _close(gains.tf, expected.tf)):
             raise InconsistentModel(
                 f"controller gains of axis {export.joint_names[i]!r} do not follow from its nominal inertia, "
-                "viscous friction, bandwidth and damping"
+                "viscous friction, bandwidth, damping and filter ratio"
             )
 
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from inertia_study.analysis.coupling.simplify import dropped_bound, meets_budget
 from inertia_study.control.export import BOUNDS, ControllerSpec, tune_axes
-from inertia_study.control.tuning import closed_loop_poles, pair_frequency_damping
+from inertia_study.control.tuning import FILTER_RATIO, closed_loop_poles, pair_frequency_damping
 from inertia_study.model.drives import FRAMES
 from inertia_study.model.units import element_units
 
@@ -38,13 +38,15 @@ def control_frame(study) -> str:
     return "motor" if study.robot.drives.known.all() else "link"
 
 
-def report_tuning(study, *, bandwidth: float, damping: float, controller: str = "pd", integral_ratio: float = 1.0) -> tuple[str, ControllerSpec]:
-    """The report's per-axis controllers, tuned on the nominal inertia in :func:`control_frame`."""
+def report_tuning(study, *, bandwidth: float, damping: float, controller: str = "pd", integral_ratio: float = 1.0,
+                  filter_ratio: float = FILTER_RATIO) -> tuple[str, ControllerSpec]:
+    """The report's per-axis controllers, tuned on the nominal inertia in :func:`control_frame` (bandwidth [rad/s])."""
     frame = control_frame(study)
     stats = study.elements.referred(study.robot.drives, frame)
     inertia = {"min": np.diag(stats.min), "max": np.diag(stats.max), "nominal": np.diag(getattr(stats, study.options.nominal))}
     viscous = study.robot.drives.viscous_in(frame)
-    spec = tune_axes(inertia, viscous, bandwidth=bandwidth, damping=damping, controller=controller, integral_ratio=integral_ratio)
+    spec = tune_axes(inertia, viscous, bandwidth=bandwidth, damping=damping, controller=controller,
+                     integral_ratio=integral_ratio, filter_ratio=filter_ratio)
     return frame, spec
 
 

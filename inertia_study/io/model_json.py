@@ -22,7 +22,6 @@ import numpy as np
 from inertia_study.analysis.coupling.metrics import VariationThresholds
 from inertia_study.control.export import (
     BOUNDS,
-    DT_GIVEN,
     FORMAT,
     VERSION,
     ControllerSpec,
@@ -41,7 +40,6 @@ from inertia_study.errors import InertiaStudyError
 from inertia_study.io.writers.outputs import write_text_atomic
 
 ELEMENT_KEYS = ("nominal", "min", "max", "mean", "std", "max_abs")
-OLD_DT_GIVEN = "--dt"  # dt_source of files written before it named the parameter
 
 
 class ModelFormatError(InertiaStudyError, ValueError):
@@ -130,7 +128,8 @@ def model_to_dict(export: ModelExport) -> dict[str, Any]:
             "bandwidth": spec.bandwidth,
             "damping": spec.damping,
             "integral_ratio": spec.integral_ratio,
-            "gains": [{"kp": g.kp, "kd": g.kd, "ki": g.ki} for g in spec.gains],
+            "filter_ratio": _num(spec.filter_ratio),
+            "gains": [{"kp": g.kp, "kd": g.kd, "ki": g.ki, "tf": g.tf} for g in spec.gains],
             "poles": {bound: [_poles(p) for p in spec.poles[bound]] for bound in BOUNDS},
         },
     }
@@ -224,7 +223,7 @@ def _controller(fields: _Fields) -> ControllerSpec:
     parsed = []
     for k, item in enumerate(gains):
         g = _Fields(item, f"controller.gains[{k}]")
-        parsed.append(Gains(kp=g.number("kp"), kd=g.number("kd"), ki=g.number("ki")))
+        parsed.append(Gains(kp=g.number("kp"), kd=g.number("kd"), ki=g.number("ki"), tf=g.number("tf")))
     poles_fields = fields.sub("poles")
     poles = {}
     for bound in BOUNDS:
@@ -237,6 +236,7 @@ def _controller(fields: _Fields) -> ControllerSpec:
         integral_ratio=fields.number("integral_ratio"),
         gains=tuple(parsed),
         poles=poles,
+        filter_ratio=math.inf if fields.get("filter_ratio") is None else fields.number("filter_ratio"),
     )
 
 
@@ -337,7 +337,7 @@ def model_from_dict(data: Any) -> ModelExport:
         thresholds=_thresholds_from(root.sub("thresholds")),
         models=_models_from(root.sub("models")),
         dt=root.number("dt"),
-        dt_source=DT_GIVEN if dt_source == OLD_DT_GIVEN else dt_source,
+        dt_source=dt_source,
         samples=_samples(root.get("samples")),
         controller=_controller(root.sub("controller")),
         source=_source_from(root.sub("source")),
@@ -370,21 +370,26 @@ def read_model(path: Path) -> ModelExport:
 def load_model(
     path: str | Path,
     *,
-    bandwidth: float | None = None,
+    bandwidth_hz: float | None = None,
     damping: float | None = None,
     controller: str | None = None,
     integral_ratio: float | None = None,
+    filter_ratio: float | None = None,
+    bandwidth: float | None = None,
 ) -> ControlModel:
     """Read MODEL.json and build its python-control objects (:class:`~inertia_study.control.model.ControlModel`).
 
     Args:
         path: a file written by ``inertia-study export``.
-        bandwidth: re-tune every axis for this natural frequency [rad/s] (default: the file's).
+        bandwidth_hz: re-tune every axis for this natural frequency [Hz] (default: the file's).
         damping: re-tune for this damping ratio (default: the file's).
         controller: ``pd`` or ``pid`` (default: the file's).
         integral_ratio: PID real pole at ``-integral_ratio * bandwidth`` (default: the file's).
+        filter_ratio: derivative filter's closed-loop pole at ``-filter_ratio * bandwidth`` (default: the file's).
+        bandwidth: deprecated: the natural frequency in rad/s (use ``bandwidth_hz``).
 
     """
     return build_control_model(
-        read_model(Path(path)), bandwidth=bandwidth, damping=damping, controller=controller, integral_ratio=integral_ratio
+        read_model(Path(path)), bandwidth_hz=bandwidth_hz, damping=damping, controller=controller,
+        integral_ratio=integral_ratio, filter_ratio=filter_ratio, bandwidth=bandwidth,
     )

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from inertia_study.control.tuning import FILTER_RATIO
 from inertia_study.errors import OutputError
 from inertia_study.io.tables import ZERO, fmt
 from inertia_study.io.writers import report_plots
@@ -148,6 +149,55 @@ def _poles(s: dict) -> list:
     ]
 
 
+def _closed_loop(s: dict) -> list:
+    c = s.get("closed_loop")
+    if c is None:
+        return []
+    names, ctl = s["joint_names"], c["controller"]
+    rows = []
+    for m in c["models"]:
+        errors = [_pct(None if x is None else 1e3 * x) for x in m["max_error"]]
+        rows.append([m["label"], str(m["kept_pairs"]), *errors, _pct(m["tool_error_mm"]["max"]),
+                     _pct(m["tool_error_mm"]["rms"]), f"{sum(m['saturated_s']):.3g}", "yes" if m["within_budget"] else "no"])
+    label = {m["name"]: m["label"] for m in c["models"]}
+    budget = c["tool_budget_mm"]
+    if c["recommended_within_budget"]:
+        verdict = (f"Recommended in closed loop (the simplest model whose worst tool error stays within {budget:g} mm and "
+                   f"whose motors all leave saturation): {label[c['recommended']]}: {c['statement']}.")
+    else:
+        verdict = (f"No model keeps the worst tool error within {budget:g} mm, not even the full model: "
+                   f"{c['statement']}; the controller, not the inertia model, limits the tracking.")
+    torque = c["torque_recommended"]
+    within = next(m["within_budget"] for m in c["models"] if m["name"] == torque)
+    agree = ("The torque-error budget of the simplified models recommends the same model." if torque == c["recommended"]
+             else f"The torque-error budget recommends {label[torque]}, which {'is' if within else 'is NOT'} within the "
+                  f"{budget:g} mm budget in closed loop: {c['torque_statement']}.")
+    if c["monotone"] and not c["containments"]:
+        order = "No model is reported better than a model it contains (one that keeps every term it keeps)."
+    else:
+        order = " ".join(
+            f"{label[x['larger']]} keeps every term of {label[x['smaller']]} yet tracks {x['excess_mm']:.3g} mm worse: "
+            + ("equal within 1 %, the resolution of the comparison." if x["equal"] else
+               "the terms it adds happen to offset part of the error the others leave (errors of opposite sign).")
+            for x in c["containments"])
+    warnings = [("p", f"Warning, model {m['name']}: {w}.") for m in c["models"] for w in m["warnings"]]
+    return [
+        ("h2", "Closed loop"),
+        ("p", f"Each model's feedforward H_s(q_ref) qdd_ref + {c['compensation']} compensation"
+              f"{' + friction' if c['friction_compensation'] else ''}, with the same decentralised "
+              f"{ctl['kind'].upper()} ({ctl['bandwidth_hz']:.4g} Hz, damping {ctl['damping']:g}, derivative filter ratio "
+              f"{_pct(ctl['filter_ratio'])}, tuned in the {ctl['frame']} frame), sampled every "
+              f"{1e3 * c['control_period']:g} ms (Tustin, zero-order hold, {ctl['delay_periods']} period of computation "
+              f"delay), on the full nonlinear robot (Pinocchio's dynamics, rotor inertia, friction, each motor's peak "
+              f"torque) for {c['duration_s']:.4g} s. Joint errors in mrad; tool error at the origin of frame "
+              f"{c['tool_frame']!r} in mm (docs/simulation.md)."),
+        ("table", ["model", "pairs kept", *[f"{i + 1} {names[i]} [mrad]" for i in range(len(names))], "tool max [mm]",
+                   "tool rms [mm]", "saturated [s]", f"within {budget:g} mm"], rows),
+        ("p", verdict), ("p", agree), ("p", order), *warnings,
+        ("img", "closed-loop.png", "Tool error of each model over time (largest in each bucket of samples), and the budget"),
+    ]
+
+
 def report_blocks(s: dict) -> list:
     """The report's content as blocks: ``("h1"|"h2"|"p", text)``, ``("table", header, rows)``, ``("img", file, caption)``."""
     t = s["trajectory"]
@@ -158,7 +208,7 @@ def report_blocks(s: dict) -> list:
              f"samples over {t['duration_s']:.6g} s (period {1e3 * t['period_s']:.4g} ms; velocities {t['derivatives']}). "
              f"Inertia backend {s['method']}.")
     return [("h1", f"Inertial coupling report: {s['robot']}"), ("p", intro),
-            *_table1(s), *_variation(s), *_couplings(s), *_models(s), *_poles(s)]
+            *_table1(s), *_variation(s), *_couplings(s), *_models(s), *_poles(s), *_closed_loop(s)]
 
 
 def render_markdown(blocks: list) -> str:
@@ -260,15 +310,51 @@ def write_report(path: Path, report: Report) -> None:
             target.write_bytes(data)
 
 
+def closed_loop_figure(closed_loop, points: int = 2000) -> bytes:
+    """The closed-loop figure: each model's tool error, the largest in each of at most ``points`` buckets."""
+    t = closed_loop.reference.t
+    step = max(1, -(-len(t) // points))
+    errors = {}
+    for run in closed_loop.runs:
+        e = 1e3 * run.tool_error
+        pad = (-len(e)) % step
+        errors[run.name] = np.pad(e, (0, pad), mode="edge").reshape(-1, step).max(axis=1)
+    labels = {run.name: run.label for run in closed_loop.runs}
+    return report_plots.tool_error_png(t[::step], errors, labels, closed_loop.options.tool_budget_mm)
+
+
 def build_report(
-    study, *, frame: str = "paper", bandwidth: float, damping: float, controller: str = "pd", integral_ratio: float = 1.0
+    study, *, frame: str = "paper", bandwidth_hz: float | None = None, damping: float, controller: str = "pd",
+    integral_ratio: float = 1.0, filter_ratio: float = FILTER_RATIO, closed_loop=None, bandwidth: float | None = None,
 ) -> Report:
-    """The whole report of a coupling study; Table 1 and the time plots in ``frame``."""
+    """The whole report of a coupling study; Table 1 and the time plots in ``frame``.
+
+    Args:
+        study: the coupling study.
+        frame: of Table 1 and the time plots.
+        bandwidth_hz: the per-axis controllers' natural frequency [Hz] (default 10).
+        damping: their damping ratio.
+        controller: ``pd`` or ``pid``.
+        integral_ratio: the PID's real pole at ``-integral_ratio * bandwidth``.
+        filter_ratio: the derivative filter's closed-loop pole at ``-filter_ratio * bandwidth``.
+        closed_loop: a :class:`~inertia_study.control.simulation.study.ClosedLoopStudy` of the
+            same study, for the closed-loop section (None: no section).
+        bandwidth: deprecated, the natural frequency in rad/s.
+
+    """
+    from inertia_study.control.export import bandwidth_in_rad
+    from inertia_study.control.simulation.study import closed_loop_summary
     from inertia_study.control.summary import coupling_summary, pole_loci, report_tuning
 
-    tuning = report_tuning(study, bandwidth=bandwidth, damping=damping, controller=controller, integral_ratio=integral_ratio)
+    w = bandwidth_in_rad(bandwidth_hz, bandwidth, 10.0)
+    tuning = report_tuning(study, bandwidth=w, damping=damping, controller=controller, integral_ratio=integral_ratio,
+                           filter_ratio=filter_ratio)
     summary = coupling_summary(study, frame=frame, tuning=tuning)
+    if closed_loop is not None:
+        summary["closed_loop"] = closed_loop_summary(closed_loop, study.robot.joint_names)
     labels = [str(i + 1) for i in range(study.robot.n)]
     scale = study.robot.drives.scale(frame)
     images = figures(summary, study.envelope, scale, pole_loci(study, *tuning), labels)
+    if closed_loop is not None:
+        images["closed-loop.png"] = closed_loop_figure(closed_loop)
     return render_report(summary, images)

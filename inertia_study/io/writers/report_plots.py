@@ -150,3 +150,29 @@ def pole_spread_png(loci: Sequence[np.ndarray], marks: Sequence[dict[str, np.nda
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
     return _png(fig)
+
+
+def tool_error_png(t: np.ndarray, errors: dict[str, np.ndarray], labels: dict[str, str], budget_mm: float) -> bytes:
+    """The closed loop: each model's tool error over time [mm] on a log axis, with the budget.
+
+    Args:
+        t: bucket times ``(B,)`` [s].
+        errors: per model name the largest tool error in each bucket ``(B,)`` [mm].
+        labels: per model name its legend label.
+        budget_mm: the tool budget [mm], drawn as a dashed line.
+
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8.0, 3.6))
+    floor = budget_mm * 1e-6
+    for k, (name, values) in enumerate(errors.items()):
+        ax.plot(t[: len(values)], np.maximum(values, floor), lw=0.9, color=f"C{k}", label=labels[name])
+    ax.axhline(budget_mm, ls="--", lw=1.0, color="0.3", label=f"budget {budget_mm:g} mm")
+    ax.set_yscale("log")
+    ax.set_xlabel("t [s]", fontsize=8)
+    ax.set_ylabel("tool error [mm]", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    return _png(fig)
