@@ -233,11 +233,12 @@ def show_model(
         print(json.dumps(overview, indent=1, allow_nan=False))
         return
     print(f"{path}: {len(overview['axes'])} axes, {overview['frame']} frame, model {overview['model']}, "
-          f"{overview['controller']} at {overview['bandwidth']:.4g} rad/s, damping {overview['damping']:g}, dt {overview['dt']:.4g} s")
+          f"{overview['controller']} at {overview['bandwidth_hz']:.4g} Hz, damping {overview['damping']:g}, "
+          f"control period {overview['dt']:.4g} s (Tustin, one period of delay)")
     rows = []
     for a in overview["axes"]:
         rows.append([a["name"], *(fmt(a["inertia"][b]) for b in ("min", "nominal", "max")), fmt(a["kp"]), fmt(a["kd"]),
                      f"{a['phase_margin']['max']:.1f} .. {a['phase_margin']['min']:.1f}",
                      f"{a['bandwidth']['max']:.4g} .. {a['bandwidth']['min']:.4g}"])
-    print(table(["axis", "J min", "J nominal", "J max", "kp", "kd", "PM at J max .. min [deg]",
+    print(table(["axis", "J min", "J nominal", "J max", "kp", "kd", "sampled PM at J max .. min [deg]",
                  "-3 dB bandwidth at J max .. min [rad/s]"], rows))

@@ -1,4 +1,4 @@
-"""Closed-loop simulation on the full nonlinear robot: does the simplified controller still track?
+"""Closed-loop simulation on the full nonlinear robot: whether the simplified controller still tracks.
 
 ``rigid`` (the robot's dynamics compiled with numba: ABA, RNEA, tool position), ``reference``
 (the motion on the controller's clock), ``loop`` (the compiled loop: sampled controller,

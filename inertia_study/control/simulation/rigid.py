@@ -235,13 +235,12 @@ def aba(q, qd, tau, parent, prismatic, axis, rotation, translation, body, armatu
     for j in range(n - 1, -1, -1):
         d = armature[j]
         uj = tau[j]
+        o = 3 if prismatic[j] else 0  # S is zero outside its angular (revolute) or linear (prismatic) half
+        s0, s1, s2 = axis[j, 0], axis[j, 1], axis[j, 2]
         for a0 in range(6):
-            acc = 0.0
-            for b0 in range(6):
-                acc += IA[j, a0, b0] * S[j, b0]
-            U[j, a0] = acc
-            d += S[j, a0] * acc
-            uj -= S[j, a0] * pA[j, a0]
+            U[j, a0] = IA[j, a0, o] * s0 + IA[j, a0, o + 1] * s1 + IA[j, a0, o + 2] * s2
+        d += U[j, o] * s0 + U[j, o + 1] * s1 + U[j, o + 2] * s2
+        uj -= pA[j, o] * s0 + pA[j, o + 1] * s1 + pA[j, o + 2] * s2
         D[j] = d
         u[j] = uj
         p = parent[j]
@@ -257,20 +256,7 @@ def aba(q, qd, tau, parent, prismatic, axis, rotation, translation, body, armatu
                 acc += IA[j, a0, b0] * c[j, b0]
             tmp[j, a0] = acc
         _force_add(E[j], r[j], tmp[j], pA[p])
-        # IA_p += X^T Ia X, X = [[E, 0], [-E [r]x, E]]
-        _transform_matrix(E[j], r[j], X)
-        for a0 in range(6):
-            for b0 in range(6):
-                acc = 0.0
-                for k in range(6):
-                    acc += IA[j, a0, k] * X[k, b0]
-                Y[a0, b0] = acc
-        for a0 in range(6):
-            for b0 in range(6):
-                acc = 0.0
-                for k in range(6):
-                    acc += X[k, a0] * Y[k, b0]
-                IA[p, a0, b0] += acc
+        _inertia_add(E[j], r[j], IA[j], X, Y, IA[p])
     for j in range(n):
         p = parent[j]
         if p >= 0:
@@ -287,19 +273,46 @@ def aba(q, qd, tau, parent, prismatic, axis, rotation, translation, body, armatu
 
 
 @njit(cache=True, inline="always")
-def _transform_matrix(E, r, X):
-    for a0 in range(6):
-        for b0 in range(6):
-            X[a0, b0] = 0.0
-    for a0 in range(3):
+def _inertia_add(E, r, Ia, X, Y, out):
+    """``out += X^T Ia X`` for the motion transform ``X = rot(E) xlt(r)``, by 3 x 3 blocks.
+
+    With ``Ia = [[A, B], [B^T, C]]`` rotated to ``A1 = E^T A E`` (likewise B1, C1) and
+    ``D = [r]x C1``: ``C2 = C1``, ``B2 = B1 + D``, ``A2 = A1 + [r]x B1^T - B2 [r]x``: about
+    half the work of the 6 x 6 products. ``X``, ``Y`` are 6 x 6 scratch.
+    """
+    for a0 in range(3):  # Y = blocks times E
         for b0 in range(3):
-            X[a0, b0] = E[a0, b0]
-            X[3 + a0, 3 + b0] = E[a0, b0]
-    # -E [r]x: column b of [r]x is r x e_b
+            Y[a0, b0] = Ia[a0, 0] * E[0, b0] + Ia[a0, 1] * E[1, b0] + Ia[a0, 2] * E[2, b0]
+            Y[a0, 3 + b0] = Ia[a0, 3] * E[0, b0] + Ia[a0, 4] * E[1, b0] + Ia[a0, 5] * E[2, b0]
+            Y[3 + a0, 3 + b0] = Ia[3 + a0, 3] * E[0, b0] + Ia[3 + a0, 4] * E[1, b0] + Ia[3 + a0, 5] * E[2, b0]
+    for a0 in range(3):  # X = E^T Y: A1, B1, C1
+        for b0 in range(3):
+            X[a0, b0] = E[0, a0] * Y[0, b0] + E[1, a0] * Y[1, b0] + E[2, a0] * Y[2, b0]
+            X[a0, 3 + b0] = E[0, a0] * Y[0, 3 + b0] + E[1, a0] * Y[1, 3 + b0] + E[2, a0] * Y[2, 3 + b0]
+            X[3 + a0, 3 + b0] = E[0, a0] * Y[3, 3 + b0] + E[1, a0] * Y[4, 3 + b0] + E[2, a0] * Y[5, 3 + b0]
+    r0, r1, r2 = r[0], r[1], r[2]
+    for b0 in range(3):  # B2 = B1 + r x (columns of C1), into Y[:3, 3:]
+        c0, c1, c2 = X[3, 3 + b0], X[4, 3 + b0], X[5, 3 + b0]
+        Y[0, 3 + b0] = X[0, 3 + b0] + r1 * c2 - r2 * c1
+        Y[1, 3 + b0] = X[1, 3 + b0] + r2 * c0 - r0 * c2
+        Y[2, 3 + b0] = X[2, 3 + b0] + r0 * c1 - r1 * c0
     for a0 in range(3):
-        X[3 + a0, 0] = -(E[a0, 1] * r[2] - E[a0, 2] * r[1])
-        X[3 + a0, 1] = -(E[a0, 2] * r[0] - E[a0, 0] * r[2])
-        X[3 + a0, 2] = -(E[a0, 0] * r[1] - E[a0, 1] * r[0])
+        # row a0 of B2 [r]x is (row a0 of B2) x r; column b of [r]x B1^T is r x (row b of B1)
+        u0, u1, u2 = Y[a0, 3], Y[a0, 4], Y[a0, 5]
+        m0, m1, m2 = u1 * r2 - u2 * r1, u2 * r0 - u0 * r2, u0 * r1 - u1 * r0
+        for b0 in range(3):
+            w0, w1, w2 = X[b0, 3], X[b0, 4], X[b0, 5]
+            if a0 == 0:
+                rb = r1 * w2 - r2 * w1
+            elif a0 == 1:
+                rb = r2 * w0 - r0 * w2
+            else:
+                rb = r0 * w1 - r1 * w0
+            mb = m0 if b0 == 0 else (m1 if b0 == 1 else m2)
+            out[a0, b0] += X[a0, b0] + rb - mb
+            out[a0, 3 + b0] += Y[a0, 3 + b0]
+            out[3 + b0, a0] += Y[a0, 3 + b0]
+            out[3 + a0, 3 + b0] += X[3 + a0, 3 + b0]
 
 
 def aba_work(n: int) -> tuple:
