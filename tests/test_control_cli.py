@@ -68,6 +68,10 @@ def test_report_summary_matches_the_library(report_dir):
     np.testing.assert_allclose(models["diagonal"]["max_percent"],
                                100 * study.errors["diagonal"].max / study.reference.values, rtol=1e-15)
     assert models["full"]["meets_budget"] and models["full"]["max_percent"] == [0.0] * 6
+    closed = summary["closed_loop"]  # the report's closed-loop section, the same object simulate --json prints
+    assert [m["name"] for m in closed["models"]] == [m.name for m in study.models]
+    assert closed["recommended"] in models and closed["control_period"] == 0.001
+    assert closed["models"][0]["tool_error_mm"]["max"] < closed["models"][3]["tool_error_mm"]["max"]
 
 
 @pytest.fixture(scope="module")

@@ -316,6 +316,12 @@ def test_named_mimo_systems_against_an_independent_state_space(exported):
     A = np.block([[Z, Id, Z], [-Minv @ (Kp + Kd @ Tfi), -Minv @ B, -Minv @ Kd @ Tfi], [-Tfi, Z, -Tfi]])
     np.testing.assert_allclose(np.sort_complex(ct.poles(T)), np.sort_complex(np.linalg.eigvals(A)), rtol=1e-8)
     np.testing.assert_allclose(ct.dcgain(T), Id, atol=1e-9)  # type-1 loops: no steady-state error
+    # what the issue saw fail: the plain python-control feedback of P C (proper now) gives the same loop
+    np.testing.assert_allclose(np.sort_complex(ct.poles(ct.feedback(P * C, Id))), np.sort_complex(ct.poles(T)), rtol=1e-8)
+    a1 = model.axis("A1")
+    loop = ct.feedback(a1.plant["min"] * a1.controller, 1)
+    np.testing.assert_allclose(np.sort_complex(ct.poles(loop)), a1.continuous_poles["min"], rtol=1e-8)
+    assert a1.closed_loop["min"].input_labels == ["theta_ref_A1"] and a1.sampled_loop["max"].output_labels == ["theta_A1"]
     # sampled: plant by zero-order hold (matrix exponential), controller by Tustin, one period of delay
     Ap = np.block([[Z, Id], [Z, -Minv @ B]])
     Bp = np.vstack([Z, Minv])

@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import ROOT, assert_one_line_error, run
-from test_coupling import TWO_LINK, sine_trajectory
+from test_coupling import GANTRY_DRIVES, GANTRY_URDF, TWO_LINK, sine_trajectory
 
 from inertia_study.analysis.coupling.study import study_coupling
 from inertia_study.control.discrete import (
@@ -68,9 +68,14 @@ def rl15_demo(rl15):
     return study, simulate_study(study)
 
 
-@pytest.mark.parametrize("name", ["rl15", "ur5", "puma560"])
-def test_kernels_match_pinocchio(name):
-    robot = load_robot(name)
+@pytest.mark.parametrize("name", ["rl15", "ur5", "puma560", "gantry"])
+def test_kernels_match_pinocchio(name, tmp_path):
+    if name == "gantry":  # prismatic axes, drives on ball screws
+        (tmp_path / "gantry.urdf").write_text(GANTRY_URDF)
+        (tmp_path / "drives.yaml").write_text(GANTRY_DRIVES)
+        robot = load_robot(str(tmp_path / "gantry.urdf"), drives=tmp_path / "drives.yaml")
+    else:
+        robot = load_robot(name)
     model = rigid.rigid_model(robot)
     pinocchio = robot.model.copy()
     pinocchio.armature[:] = robot.drives.reflected_inertia

@@ -359,9 +359,11 @@ def axis_control(export: ModelExport, i: int, gains: Gains, kind: str) -> AxisCo
     C = controller(gains, kind, name)
     Cd = axis_controller(gains, kind, name, dt=dt)
     plants = {bound: plant(J, B, name, bound) for bound, J in inertia.items()}
-    sampled = {bound: ct.sample_system(G, dt, "zoh") for bound, G in plants.items()}
-    loops = {bound: ct.feedback(C * G, 1) for bound, G in plants.items()}
-    sampled_loops = {bound: ct.feedback(Cd * G, 1) for bound, G in sampled.items()}
+    sampled = {bound: ct.sample_system(G, dt, "zoh", name=f"G_{name}_{bound}_sampled") for bound, G in plants.items()}
+    signals = {"inputs": f"theta_ref_{name}", "outputs": f"theta_{name}"}
+    loops = {bound: ct.feedback(C * G, 1, name=f"T_{name}_{bound}", **signals) for bound, G in plants.items()}
+    sampled_loops = {bound: ct.feedback(Cd * G, 1, name=f"T_{name}_{bound}_sampled", **signals)
+                     for bound, G in sampled.items()}
     poles_z = {bound: np.sort_complex(ct.poles(T)) for bound, T in sampled_loops.items()}
     return AxisControl(
         name=name,

@@ -114,12 +114,12 @@ def _controller(study, frame: str, spec: ControllerSpec) -> dict:
         pairs = {b: pair_frequency_damping(spec.poles[b][i]) for b in BOUNDS}
         axes.append({
             "name": name, "inertia": {b: _num(inertia[b]) for b in BOUNDS},
-            "gains": {"kp": spec.gains[i].kp, "kd": spec.gains[i].kd, "ki": spec.gains[i].ki},
+            "gains": {"kp": spec.gains[i].kp, "kd": spec.gains[i].kd, "ki": spec.gains[i].ki, "tf": spec.gains[i].tf},
             "poles": {b: [[float(p.real), float(p.imag)] for p in spec.poles[b][i]] for b in BOUNDS},
             "natural_frequency": {b: pairs[b][0] for b in BOUNDS}, "damping": {b: pairs[b][1] for b in BOUNDS},
         })
     return {"frame": frame, "kind": spec.kind, "bandwidth": spec.bandwidth, "damping": spec.damping,
-            "integral_ratio": spec.integral_ratio, "axes": axes}
+            "integral_ratio": spec.integral_ratio, "filter_ratio": _num(spec.filter_ratio), "axes": axes}
 
 
 def coupling_summary(study, *, frame: str, tuning: tuple[str, ControllerSpec]) -> dict:

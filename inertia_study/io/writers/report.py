@@ -142,7 +142,9 @@ def _poles(s: dict) -> list:
         ("h2", "Pole spread per axis"),
         ("p", f"{c['kind'].upper()} per axis on the {c['frame']}-frame plant 1 / (J s^2 + B s), tuned on the nominal "
               f"inertia for a natural frequency of {c['bandwidth']:.4g} rad/s ({c['bandwidth'] / (2 * np.pi):.3g} Hz) and "
-              f"damping {c['damping']:g}; the same gains at the largest and smallest inertia along the trajectory."),
+              f"damping {c['damping']:g}, its derivative filtered (the filter's closed-loop pole at "
+              f"{_pct(c.get('filter_ratio'))} times that frequency); the same gains at the largest and smallest "
+              "inertia along the trajectory."),
         ("table", ["axis", f"J min [{unit}]", "J nominal", "J max", "kp", "kd", "w_n at J max .. J min [rad/s]",
                    "damping at J max .. J min"], rows),
         ("img", "pole-spread.png", "Closed-loop poles as the inertia sweeps from its minimum to its maximum"),
@@ -181,6 +183,8 @@ def _closed_loop(s: dict) -> list:
                "the terms it adds happen to offset part of the error the others leave (errors of opposite sign).")
             for x in c["containments"])
     warnings = [("p", f"Warning, model {m['name']}: {w}.") for m in c["models"] for w in m["warnings"]]
+    peak = [[m["label"], *(_pct(x) for x in m["peak_motor_torque"]),
+             *(f"{x:.3g}" for x in m["saturated_s"])] for m in c["models"]]
     return [
         ("h2", "Closed loop"),
         ("p", f"Each model's feedforward H_s(q_ref) qdd_ref + {c['compensation']} compensation"
@@ -194,6 +198,8 @@ def _closed_loop(s: dict) -> list:
         ("table", ["model", "pairs kept", *[f"{i + 1} {names[i]} [mrad]" for i in range(len(names))], "tool max [mm]",
                    "tool rms [mm]", "saturated [s]", f"within {budget:g} mm"], rows),
         ("p", verdict), ("p", agree), ("p", order), *warnings,
+        ("table", ["model", *[f"peak motor torque {i + 1} [N m]" for i in range(len(names))],
+                   *[f"saturated {i + 1} [s]" for i in range(len(names))]], peak),
         ("img", "closed-loop.png", "Tool error of each model over time (largest in each bucket of samples), and the budget"),
     ]
 
