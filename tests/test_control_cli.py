@@ -168,6 +168,16 @@ def test_deprecated_dt_still_sets_the_control_period(tmp_path):
     assert json.loads((tmp_path / "m.json").read_text())["dt"] == 0.002
 
 
+def test_report_without_a_sampled_controller_skips_the_closed_loop(small, tmp_path):
+    out = tmp_path / "rep"
+    result = run("report", *small, "-o", out, "--bandwidth-hz", "100")  # filter pole above 1 kHz's Nyquist frequency
+    assert result.exit_code == 0, result.output
+    assert "warning: no closed-loop section: axis shoulder: the derivative filter pole" in result.stderr
+    assert "## Closed loop" not in (out / "report.md").read_text()
+    assert run("report", *small, "-o", out, "--no-simulate").exit_code == 0
+    assert "## Closed loop" not in (out / "report.md").read_text()
+
+
 def test_bad_report_options_give_one_line(tmp_path):
     assert_one_line_error(run("report", "-o", tmp_path / "r", "--budget", "0"), "error budget must be > 0")
     assert not (tmp_path / "r").exists()

@@ -203,10 +203,16 @@ def report(
         if study.robot.base_dofs:
             warn(f"robot {study.robot.name!r} has a floating base: no closed-loop section (fixed-base arms only)")
         else:
+            from inertia_study.cli import FLAGS
             from inertia_study.control.simulation.study import simulate_study
+            from inertia_study.control.tuning import TuningError
 
-            closed_loop = simulate_study(study, options)
-            warn_closed_loop(closed_loop)
+            try:
+                closed_loop = simulate_study(study, options)
+            except TuningError as err:  # a controller the control period cannot sample: the rest still holds
+                warn(f"no closed-loop section: {err.spelled(FLAGS)}")
+            else:
+                warn_closed_loop(closed_loop)
     result = build_report(study, frame=frame, bandwidth_hz=bandwidth_hz, damping=damping, controller=controller,
                           filter_ratio=filter_ratio, closed_loop=closed_loop)
     write_report(output, result)
