@@ -21,7 +21,8 @@ PAGE = DOCS / "model-format.md"
 BEGIN = "<!-- begin: written by docs/make_model_format.py -->"
 END = "<!-- end: written by docs/make_model_format.py -->"
 AXIS = "A1"
-POINT = 1
+DEMO = DOCS.parent / "trajectories" / "rl15-demo.csv"
+POINT = 2
 
 
 def g(x: float) -> str:
@@ -60,40 +61,68 @@ def complex_list(poles) -> str:
     return "[" + ", ".join(f"{g(p.real)}{'+' if p.imag >= 0 else '-'}{g(abs(p.imag))}j" for p in sorted(poles, key=lambda p: p.imag)) + "]"
 
 
+def margins_text(m, *, full: bool = True) -> str:
+    """``Margins(gain_margin=11.16, phase_margin=47.8, ...)``."""
+    head = f"Margins(gain_margin={g(m.gain_margin)}, phase_margin={m.phase_margin:.1f}"
+    if not full:
+        return head + ", ...)"
+    return head + f", phase_crossover={g(m.phase_crossover)}, gain_crossover={m.gain_crossover:.1f})"
+
+
+def pole_list(poles) -> str:
+    """Poles, real ones as plain numbers, the rest as complex, from the most negative real part."""
+    items = []
+    for p in sorted(poles, key=lambda p: (p.real, p.imag)):
+        items.append(g(p.real) if abs(p.imag) < 1e-9 * max(1.0, abs(p.real)) else
+                     f"{g(p.real)}{'+' if p.imag >= 0 else '-'}{g(abs(p.imag))}j")
+    return "[" + ", ".join(items) + "]"
+
+
 def example(model_path: Path) -> str:
     """The fenced Python example, every number from ``load_model(model_path)``."""
     import inertia_study
 
     model = inertia_study.load_model(model_path)
     a = model.axis(AXIS)
-    gains, margins, point = a.gains, a.margins["max"], model.points[POINT]
+    x = AXIS.lower()
+    gains, point = a.gains, model.points[POINT]
     inertia = ", ".join(f"'{b}': {a.inertia[b]:.4g}" for b in ("min", "nominal", "max"))
-    coupled = model.coupled(POINT)
-    n = len(model.joint_names)
+    names = model.joint_names
+    plant = model.plant(POINT)
+    n = len(names)
+    cost = a.continuous_margins["max"].phase_margin - a.margins["max"].phase_margin
     lines = [
         "import inertia_study",
+        "import control as ct",
         "",
-        'model = inertia_study.load_model("MODEL.json")        # or bandwidth=, damping=, controller= to re-tune',
-        f'{AXIS.lower()} = model.axis("{AXIS}")',
-        f"{AXIS.lower()}.gear_ratio     # {a.gear_ratio:g}: motor angle = r x joint angle, joint torque = r x motor torque",
-        f"{AXIS.lower()}.inertia        # {{{inertia}}}  [kg m^2, motor side]",
-        f"{AXIS.lower()}.plant[\"max\"]   # TransferFunction {transfer(a.plant['max'], 's')}, input 'tau_{AXIS}', "
-        f"output 'theta_{AXIS}'",
-        f"{AXIS.lower()}.sampled[\"nominal\"]        # zero-order hold at dt ({model.dt:g} s): "
-        f"{transfer(a.sampled['nominal'], 'z')}",
-        f"{AXIS.lower()}.gains          # Gains(kp={g(gains.kp)}, kd={g(gains.kd)}, ki={g(gains.ki)})  "
-        f"{model.controller.upper()} for {model.bandwidth / (2 * np.pi):.3g} Hz, damping {model.damping:g} on the nominal J",
-        f"{AXIS.lower()}.poles[\"max\"]   # {complex_list(a.poles['max'])}   same gains at the largest inertia",
-        f"{AXIS.lower()}.margins[\"max\"] # Margins(gain_margin={g(margins.gain_margin)}, phase_margin="
-        f"{margins.phase_margin:.1f}, phase_crossover={g(margins.phase_crossover)}, gain_crossover={margins.gain_crossover:.1f})",
-        f"{AXIS.lower()}.closed_loop[\"min\"], {AXIS.lower()}.bandwidth[\"min\"]            # C G / (1 + C G), "
-        "-3 dB bandwidth [rad/s]",
-        f"model.points[{POINT}].reason       # {point.reason!r} (t = {point.t:g} s)",
-        f"model.coupled({POINT})                    # StateSpace, {coupled.nstates} states theta_{model.joint_names[0]}.. "
-        f"omega_{model.joint_names[-1]}, inputs tau_*, outputs theta_*",
-        f"model.coupled({POINT}, masked=True, sampled=True)           # the exported mask applied to M, ZOH at dt",
+        'model = inertia_study.load_model("MODEL.json")   # or bandwidth_hz=, damping=, controller=, filter_ratio= to re-tune',
+        f"model             # {model!r}",
+        f'{x} = model.axis("{AXIS}")                            # or model.axis(0): axes by name or 0-based index',
+        f"{x}.gear_ratio     # {a.gear_ratio!r}: motor angle = r x joint angle, joint torque = r x motor torque",
+        f"{x}.inertia        # {{{inertia}}}  [kg m^2, motor side]",
+        f"{x}.plant[\"max\"]   # TransferFunction {transfer(a.plant['max'], 's')}, input 'tau_{AXIS}', output 'theta_{AXIS}'",
+        f"{x}.sampled[\"nominal\"]        # zero-order hold at dt, the control period ({1e3 * model.dt:g} ms)",
+        f"{x}.gains          # Gains(kp={g(gains.kp)}, kd={g(gains.kd)}, ki={g(gains.ki)}, tf={g(gains.tf)})  "
+        f"{model.kind.upper()} for {model.bandwidth / (2 * np.pi):.3g} Hz, damping {model.damping:g} on the nominal J",
+        f"{x}.controller     # {transfer(a.controller, 's')}: kp + kd s / (tf s + 1), proper",
+        f"{x}.sampled_controller        # Tustin at dt, then one period of computation delay "
+        f"(states {', '.join(a.sampled_controller.state_labels)})",
+        f"{x}.continuous_poles[\"max\"]   # {pole_list(a.continuous_poles['max'])}   same gains at the largest inertia",
+        f"{x}.poles[\"max\"]   # {pole_list(a.poles['max'])}  the sampled loop's, as ln(z) / dt",
+        f"{x}.margins[\"max\"] # {margins_text(a.margins['max'])}  sampled",
+        f"{x}.continuous_margins[\"max\"] # {margins_text(a.continuous_margins['max'], full=False)}: the sampling and "
+        f"delay cost {cost:.0f} deg",
+        f"{x}.closed_loop[\"min\"], {x}.sampled_loop[\"min\"], {x}.bandwidth[\"min\"]   # C G / (1 + C G), -3 dB bandwidth [rad/s]",
+        f"model.points[{POINT}]   # {point!r}",
+        f"P = model.plant({POINT})                # coupled MIMO plant: inputs tau_{names[0]}..tau_{names[-1]}, outputs "
+        f"theta_{names[0]}..theta_{names[-1]}, {plant.nstates} states",
+        f"C = model.controller()            # decentralised controller: inputs e_{names[0]}.., outputs tau_{names[0]}.., proper",
+        f"T = model.closed_loop({POINT})          # ct.interconnect of P, C and e = theta_ref - theta: inputs theta_ref_{names[0]}..",
+        f"Td = model.closed_loop({POINT}, discrete=True)    # all sampled at dt: ZOH plant, Tustin controller, one period of delay",
+        "ct.ss(T), ct.step_response(Td), ct.poles(Td)           # plain python-control from here",
+        f"model.plant({POINT}, masked=True, discrete=True)            # the exported mask applied to M, ZOH at dt",
     ]
-    assert coupled.nstates == 2 * n
+    assert plant.nstates == 2 * n
     return "```python\n" + "\n".join(lines) + "\n```"
 
 
@@ -105,11 +134,12 @@ def block() -> str:
 
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "MODEL.json"
-        result = CliRunner().invoke(app, ["--quiet", "export", "-o", str(path)])
+        result = CliRunner().invoke(app, ["--quiet", "export", "-o", str(path), "--trajectory", str(DEMO)])
         if result.exit_code != 0:
             raise SystemExit(f"export failed: {result.output}")
         text = example(path)
-    return f"{BEGIN}\n{text}\n\n(Numbers from the RL15 demo: `inertia-study export -o MODEL.json`.)\n{END}"
+    return (f"{BEGIN}\n{text}\n\n(Numbers from the RL15 demo: `inertia-study export -o MODEL.json "
+            f"--trajectory trajectories/{DEMO.name}`.)\n{END}")
 
 
 def rewritten(page: str, new_block: str) -> str:

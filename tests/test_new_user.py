@@ -142,7 +142,8 @@ def test_every_output_creates_its_folders_and_says_what_it_wrote(tmp_path, monke
     result = run("report", "--trajectory", csv, "-o", "out/rl15")  # the README's example, on a fresh clone
     assert result.exit_code == 0, result.output
     assert (tmp_path / "out" / "rl15" / "report.md").is_file()
-    assert result.stderr.strip().splitlines()[-1].startswith("wrote out/rl15/ (7 files, ")
+    files = sum(1 for path in (tmp_path / "out" / "rl15").rglob("*") if path.is_file())
+    assert files >= 7 and result.stderr.strip().splitlines()[-1].startswith(f"wrote out/rl15/ ({files} files, ")
     from inertia_study.version import __version__
 
     md = (tmp_path / "out" / "rl15" / "report.md").read_text()

@@ -103,8 +103,12 @@ FLAGS = {  # library parameter names (InertiaStudyError.parameters) -> the optio
     "at": "--at",
     "base": "--base",
     "coulomb_speed": "--coulomb-speed",
+    "bandwidth_hz": "--bandwidth-hz",
+    "compensation": "--compensation",
+    "control_period": "--control-period",
     "drives": "--drives",
     "dt": "--dt",
+    "filter_ratio": "--filter-ratio",
     "fix": "--fix",
     "force": "--force",
     "frame": "--frame",
@@ -118,7 +122,10 @@ FLAGS = {  # library parameter names (InertiaStudyError.parameters) -> the optio
     "samples": "--samples",
     "starts": "--starts",
     "robot": "--robot",
+    "substeps": "--substeps",
     "time": "--time",
+    "tool": "--tool",
+    "tool_budget_mm": "--tool-budget-mm",
     "topic": "--topic",
     "wrench": "--wrench",
     "wrench_frame": "--wrench-frame",
@@ -153,7 +160,7 @@ def user_errors(func: Callable[..., Any]) -> Callable[..., Any]:
 
 def _register() -> None:
     # each module adds its commands to ``app``
-    from inertia_study.cli import analyze, bounds, methods, report, robots, trajectory, view  # noqa: F401
+    from inertia_study.cli import analyze, bounds, methods, report, robots, simulate, trajectory, view  # noqa: F401
 
 
 _register()

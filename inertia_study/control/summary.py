@@ -14,7 +14,7 @@ from inertia_study.analysis.coupling.simplify import dropped_bound, meets_budget
 from inertia_study.analysis.drive_check import check_drives, drive_check_summary
 from inertia_study.analysis.torques import torque_summary
 from inertia_study.control.export import BOUNDS, ControllerSpec, tune_axes
-from inertia_study.control.tuning import closed_loop_poles, pair_frequency_damping
+from inertia_study.control.tuning import FILTER_RATIO, closed_loop_poles, pair_frequency_damping
 from inertia_study.model.drives import FRAMES
 from inertia_study.model.units import element_units
 
@@ -40,13 +40,15 @@ def control_frame(study) -> str:
     return "motor" if study.robot.drives.known.all() else "link"
 
 
-def report_tuning(study, *, bandwidth: float, damping: float, controller: str = "pd", integral_ratio: float = 1.0) -> tuple[str, ControllerSpec]:
-    """The report's per-axis controllers, tuned on the nominal inertia in :func:`control_frame`."""
+def report_tuning(study, *, bandwidth: float, damping: float, controller: str = "pd", integral_ratio: float = 1.0,
+                  filter_ratio: float = FILTER_RATIO) -> tuple[str, ControllerSpec]:
+    """The report's per-axis controllers, tuned on the nominal inertia in :func:`control_frame` (bandwidth [rad/s])."""
     frame = control_frame(study)
     stats = study.elements.referred(study.robot.drives, frame)
     inertia = {"min": np.diag(stats.min), "max": np.diag(stats.max), "nominal": np.diag(getattr(stats, study.options.nominal))}
     viscous = study.robot.drives.viscous_in(frame)
-    spec = tune_axes(inertia, viscous, bandwidth=bandwidth, damping=damping, controller=controller, integral_ratio=integral_ratio)
+    spec = tune_axes(inertia, viscous, bandwidth=bandwidth, damping=damping, controller=controller,
+                     integral_ratio=integral_ratio, filter_ratio=filter_ratio)
     return frame, spec
 
 
@@ -117,12 +119,12 @@ def _controller(study, frame: str, spec: ControllerSpec) -> dict:
         pairs = {b: pair_frequency_damping(spec.poles[b][i]) for b in BOUNDS}
         axes.append({
             "name": name, "inertia": {b: _num(inertia[b]) for b in BOUNDS},
-            "gains": {"kp": spec.gains[i].kp, "kd": spec.gains[i].kd, "ki": spec.gains[i].ki},
+            "gains": {"kp": spec.gains[i].kp, "kd": spec.gains[i].kd, "ki": spec.gains[i].ki, "tf": spec.gains[i].tf},
             "poles": {b: [[float(p.real), float(p.imag)] for p in spec.poles[b][i]] for b in BOUNDS},
             "natural_frequency": {b: pairs[b][0] for b in BOUNDS}, "damping": {b: pairs[b][1] for b in BOUNDS},
         })
     return {"frame": frame, "kind": spec.kind, "bandwidth": spec.bandwidth, "damping": spec.damping,
-            "integral_ratio": spec.integral_ratio, "axes": axes}
+            "integral_ratio": spec.integral_ratio, "filter_ratio": _num(spec.filter_ratio), "axes": axes}
 
 
 def coupling_summary(study, *, frame: str, tuning: tuple[str, ControllerSpec]) -> dict:
