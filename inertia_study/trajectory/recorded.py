@@ -25,9 +25,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from inertia_study.errors import JointNotFound, TrajectoryError
-from inertia_study.trajectory.trajectory import DERIVATIVE_HALF_WIDTH, Trajectory, make_trajectory
+from inertia_study.trajectory.trajectory import (
+    DERIVATIVE_HALF_WIDTH,
+    GAP_FACTOR,
+    MAX_VALUE,
+    Trajectory,
+    make_trajectory,
+)
 
-GAP_FACTOR = 5.0  # a step longer than this many median periods is a gap
 VELOCITY_TOLERANCE = 0.1  # relative disagreement between message velocities and positions
 CONSISTENCY_BASELINE = 10  # samples over which integrated velocities are compared
 TIME_MODES = ("auto", "header", "log")
@@ -197,11 +202,12 @@ def _merge(recording: Recording, times: list[np.ndarray], joint_names, fix):
 
 
 def check_finite(t: np.ndarray, values: np.ndarray, joint_names: tuple[str, ...], what: str, source: str) -> None:
-    """Raise on the first NaN or infinite value, naming the joint and time."""
-    bad = ~np.isfinite(values)
+    """Raise on the first NaN, infinite or absurd (beyond ``MAX_VALUE``) value, naming the joint and time."""
+    bad = ~(np.abs(values) <= MAX_VALUE)
     if bad.any():
         k, i = np.argwhere(bad)[0]
-        raise TrajectoryError(f"{source}: {what} of joint {joint_names[i]!r} is {values[k, i]} at t = {t[k]:.6g} s")
+        beyond = f", beyond the limit of {MAX_VALUE:g}" if np.isfinite(values[k, i]) else ""
+        raise TrajectoryError(f"{source}: {what} of joint {joint_names[i]!r} is {values[k, i]:.6g} at t = {t[k]:.6g} s{beyond}")
 
 
 def gap_note(t: np.ndarray) -> str | None:

@@ -15,6 +15,10 @@ from inertia_study.errors import TrajectoryError
 
 DERIVATIVE_HALF_WIDTH = 3  # samples either side of the local fit (a 7-sample window)
 DERIVATIVE_DEGREE = 3  # cubic: exact for cubic motion, unbiased qdd for quadratic motion
+GAP_FACTOR = 5.0  # a step longer than this many median periods is a gap: no derivative window spans it
+MAX_TIME = 1e12  # [s] the largest |t| a trajectory may have (epoch seconds are about 1.8e9)
+MIN_STEP = 1e-9  # [s] the smallest time step (closer samples make derivatives overflow)
+MAX_VALUE = 1e12  # the largest |q|, |qd|, |qdd| [SI] (beyond, derivatives and H overflow or mean nothing)
 _CHUNK = 65536
 
 
@@ -70,7 +74,7 @@ def check_time(t: np.ndarray, context: str = "") -> None:
     if np.any(steps <= 0):
         k = int(np.flatnonzero(steps <= 0)[0]) + 1
         raise TrajectoryError(
-            f"{context}time must be strictly increasing: sample {k} at t = {t[k]!r} s follows t = {t[k - 1]!r} s"
+            f"{context}time must be strictly increasing: sample {k} at t = {t[k]:.9g} s follows t = {t[k - 1]:.9g} s"
         )
 
 
@@ -83,7 +87,10 @@ def local_polynomial_derivatives(
     ``2 * half_width + 1`` nearest samples (the window slides inwards at the ends) in the
     true, possibly non-uniform, times; its derivatives at the sample are the estimates. The
     fit is exact for polynomials up to ``degree``; a wider window averages more noise away
-    (noise in qd falls roughly as ``w^-1.5``, in qdd as ``w^-2.5`` for ``w`` samples).
+    (noise in qd falls roughly as ``w^-1.5``, in qdd as ``w^-2.5`` for ``w`` samples). No
+    window spans a gap (a step longer than ``GAP_FACTOR`` median steps: a recorder paused),
+    each stretch between gaps is fitted on its own with its windows sliding inwards at its
+    ends, so a gap of an hour cannot make the normal equations ill-conditioned.
 
     Vectorised over samples: the normal equations ``G c = V^T y`` (``G`` the Hankel matrix
     of the moments of the window's time offsets) are solved by a Cholesky factorisation
@@ -99,6 +106,19 @@ def local_polynomial_derivatives(
         ``(qd, qdd)``, each ``(T, n)``.
 
     """
+    steps = np.diff(t)
+    gaps = np.flatnonzero(steps > GAP_FACTOR * np.median(steps)) + 1 if len(t) > 2 else np.zeros(0, int)
+    if gaps.size:
+        qd, qdd = np.zeros_like(q, dtype=float), np.zeros_like(q, dtype=float)
+        for lo, hi in zip(np.r_[0, gaps], np.r_[gaps, len(t)]):
+            if hi - lo >= 2:  # an isolated sample between gaps keeps zero derivatives
+                qd[lo:hi], qdd[lo:hi] = _derivatives(t[lo:hi], q[lo:hi], half_width, degree)
+        return qd, qdd
+    return _derivatives(t, q, half_width, degree)
+
+
+def _derivatives(t: np.ndarray, q: np.ndarray, half_width: int, degree: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`local_polynomial_derivatives` of samples with no gap."""
     T = len(t)
     width = min(2 * half_width + 1, T)
     degree = min(degree, width - 1)
