@@ -165,7 +165,8 @@ def gather(buffer: np.ndarray, offsets: np.ndarray, start: int, count: int, dtyp
     """``count`` values of ``dtype`` at ``offsets + start`` of a byte ``buffer``: ``(m, count)``.
 
     Equally spaced offsets (consecutive records of one size, the usual case) are read
-    through a strided view of the buffer; others by a fancy-indexed gather.
+    through a strided view of the buffer; others (records of several sizes interleaved) by
+    indexing a view of every ``size``-byte window of the buffer, one row copy per offset.
     """
     size = np.dtype(dtype).itemsize * count
     m = len(offsets)
@@ -176,8 +177,9 @@ def gather(buffer: np.ndarray, offsets: np.ndarray, start: int, count: int, dtyp
         if step > 0 and fits and offsets[-1] - offsets[0] == step * (m - 1) and np.all(np.diff(offsets) == step):
             rows = np.lib.stride_tricks.as_strided(buffer[first:], shape=(m, size), strides=(step, 1), writeable=False)
             return np.ascontiguousarray(rows).view(dtype).reshape(m, count)
-    index = offsets[:, None] + (start + np.arange(size))
-    return buffer[index].view(dtype).reshape(m, count)
+    windows = np.lib.stride_tricks.as_strided(buffer[start:], shape=(max(len(buffer) - start - size + 1, 0), size),
+                                              strides=(buffer.strides[0], buffer.strides[0]), writeable=False)
+    return windows[offsets].view(dtype).reshape(m, count)  # raises IndexError past the end
 
 
 def matches(buffer: np.ndarray, offsets: np.ndarray, layout: Layout) -> np.ndarray:

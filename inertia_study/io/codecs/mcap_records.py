@@ -10,8 +10,10 @@ hot paths work on whole chunks with numpy, here:
   :func:`message_index_records` frame a chunk of them, :func:`summary_section` writes DataEnd,
   the summary and the footer (:class:`inertia_study.io.codecs.mcap_bulk.BulkMcapWriter` drives them);
 * reading: :func:`read_linear` walks the top-level records of a file without parsing
-  message indexes, decompresses each chunk once and hands runs of message records to a
-  :class:`RecordSink` as byte offsets.
+  message indexes, decompresses each chunk once (checking its CRC when it has one), finds
+  the chunk's record boundaries in one compiled pass
+  (:mod:`inertia_study.io.codecs.record_walk`) and hands all its message records to a
+  :class:`RecordSink` as byte offsets; a corrupt record stops the walk and says where.
 
 Everything else goes through mcap's public record classes (``mcap.records``, ``Opcode``,
 ``MCAP0_MAGIC``, ``ReadDataStream``, ``RecordBuilder``). The byte layouts here follow the
@@ -26,7 +28,9 @@ import io
 import re
 import struct
 import zlib
+from collections import deque
 from collections.abc import Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import BinaryIO, Protocol
 
@@ -282,6 +286,8 @@ class LinearRead:
         good: end of the last complete record [bytes from the start of the file].
         data_end: a DataEnd record was read (every message is in what was read).
         footer: the Footer was read (the file is complete).
+        stopped: why the walk ended before the footer, at byte ``good`` (a record cut short
+            by the end of the file, or one that is corrupt); ``None`` when it reached the footer.
 
     """
 
@@ -289,65 +295,133 @@ class LinearRead:
     good: int = len(MAGIC)
     data_end: bool = False
     footer: bool = False
+    stopped: str | None = None
 
 
 class IncompleteChunk(Exception):
     """A chunk whose data does not decompress to its declared size (a cut-short file)."""
 
 
-UNREADABLE = (McapError, IncompleteChunk, struct.error, UnicodeDecodeError, ValueError)
+class CorruptRecord(Exception):
+    """A record that cannot be what it claims: bad CRC, records overrunning their chunk, absurd sizes."""
+
+
+UNREADABLE = (McapError, IncompleteChunk, CorruptRecord, struct.error, UnicodeDecodeError, ValueError, OverflowError)
 _PARSED = (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.CHUNK, Opcode.MESSAGE, Opcode.DATA_END, Opcode.FOOTER)
 _BATCH = 65536  # unchunked files: message records handed over per batch
+MAX_CHUNK_BYTES = 1 << 31  # a chunk that claims more uncompressed bytes is refused, not allocated
 
 
-def read_linear(handle: BinaryIO, size: int, sink: RecordSink) -> LinearRead:
+DECOMPRESS_THREADS = 2  # chunks decompressed (and CRC-checked) while the caller's thread walks earlier ones
+_AHEAD = 4  # chunks read ahead of the one being walked
+
+
+def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = "MCAP file") -> LinearRead:
     """Hand every complete record of an MCAP file (``size`` bytes, positioned after the magic) to ``sink``.
 
     Message indexes and records a linear reader needs not are skipped unread. A record cut
-    short or unreadable ends the walk: what was complete before it has been handed over.
+    short, corrupt (a chunk whose CRC or records do not add up) or unreadable ends the walk:
+    what was complete before it has been handed over, and :attr:`LinearRead.stopped` says
+    what was found at byte :attr:`LinearRead.good`. Whether that is a cut-short file or a
+    corrupt one is the caller's to judge (a file that ends with the magic was not cut).
+
+    Chunks are decompressed and checked on :data:`DECOMPRESS_THREADS` threads (zstd, lz4
+    and crc32 release the GIL), up to :data:`_AHEAD` ahead, and handed to ``sink`` in file
+    order from this thread.
 
     Raises:
-        TrajectoryError: a chunk compressed with an unsupported algorithm.
+        TrajectoryError: a chunk compressed with an unsupported algorithm (prefixed with
+            ``source``), or an error of the sink.
 
     """
     require_tested_mcap()
     done = LinearRead()
     pending: list[bytes] = []
-    while not done.footer:
-        head = handle.read(RECORD_HEADER)
-        if len(head) < RECORD_HEADER:
-            break
-        opcode, length = struct.unpack("<BQ", head)
-        end = done.good + RECORD_HEADER + length
-        if end > size:
-            break  # cut short
-        if opcode not in _PARSED:
-            handle.seek(length, io.SEEK_CUR)
-            done.good = end
-            continue
-        body = handle.read(length)
+    queue: deque[tuple[int, int, Future | None]] = deque()  # (start, end, chunk being decompressed or None)
+    position = done.good  # where the next record starts (done.good lags behind while chunks are queued)
+    with ThreadPoolExecutor(max_workers=DECOMPRESS_THREADS, thread_name_prefix="mcap-read") as pool:
         try:
-            record = _parse(opcode, body)
-            if opcode == Opcode.CHUNK:
-                walk_chunk(record, sink)
-                done.chunks += 1
-        except TrajectoryError:
-            raise
-        except UNREADABLE:
-            break  # cut short (or corrupt) from ``done.good`` on: keep what was complete
-        if opcode == Opcode.MESSAGE:
-            pending.append(head + body)
-            if len(pending) >= _BATCH:
-                _hand_over(pending, sink)
-        elif opcode == Opcode.SCHEMA:
-            sink.schema(record)
-        elif opcode == Opcode.CHANNEL:
-            sink.channel(record)
-        done.data_end |= opcode == Opcode.DATA_END
-        done.footer |= opcode == Opcode.FOOTER
-        done.good = end
+            while not done.footer:
+                head = handle.read(RECORD_HEADER)
+                if len(head) < RECORD_HEADER:
+                    if _drain(queue, done, sink, source) and (head or position < size):
+                        done.stopped = f"a record header cut short at byte {position} ({size - position} bytes left)"
+                    break
+                opcode, length = struct.unpack("<BQ", head)
+                end = position + RECORD_HEADER + length
+                if end > size:
+                    if _drain(queue, done, sink, source):
+                        done.stopped = (f"the record at byte {position} (opcode {opcode:#04x}) claims {length} "
+                                        f"bytes, {end - size} more than the file has")
+                    break
+                if opcode not in _PARSED:
+                    handle.seek(length, io.SEEK_CUR)
+                    queue.append((position, end, None))
+                elif opcode == Opcode.CHUNK:
+                    queue.append((position, end, pool.submit(_parse, opcode, handle.read(length))))
+                    if len(queue) > _AHEAD and not _drain(queue, done, sink, source, keep=_AHEAD):
+                        break
+                else:
+                    if not _drain(queue, done, sink, source) or not _record(opcode, head, handle.read(length),
+                                                                            position, done, sink, pending):
+                        break
+                    done.good = end
+                position = end
+            else:
+                _drain(queue, done, sink, source)
+        finally:
+            for _, _, future in queue:
+                if future is not None:
+                    future.cancel()
     _hand_over(pending, sink)
     return done
+
+
+def _drain(queue: deque, done: LinearRead, sink: RecordSink, source: str, *, keep: int = 0) -> bool:
+    """Walk queued chunks in order until ``keep`` are left; False once one is unreadable (the walk ends)."""
+    while len(queue) > keep:
+        start, end, future = queue.popleft()
+        if future is not None:
+            try:
+                walk_chunk(future.result(), sink)
+            except UnsupportedChunk as err:
+                raise TrajectoryError(f"{source}: the chunk at byte {start}: {err}") from None
+            except TrajectoryError:
+                raise
+            except UNREADABLE as err:
+                done.stopped = f"the chunk record at byte {start} is unreadable: {_reason(err)}"
+                return False
+            done.chunks += 1
+        done.good = end
+    return True
+
+
+def _record(opcode: int, head: bytes, body: bytes, position: int, done: LinearRead, sink: RecordSink,
+            pending: list[bytes]) -> bool:
+    """Hand one top-level record other than a chunk to ``sink``; False when it is unreadable."""
+    try:
+        record = _parse(opcode, body)
+    except UNREADABLE as err:
+        name = Opcode(opcode).name.lower().replace("_", " ")
+        done.stopped = f"the {name} record at byte {position} is unreadable: {_reason(err)}"
+        return False
+    if opcode == Opcode.MESSAGE:
+        pending.append(head + body)
+        if len(pending) >= _BATCH:
+            _hand_over(pending, sink)
+    elif opcode == Opcode.SCHEMA:
+        sink.schema(record)
+    elif opcode == Opcode.CHANNEL:
+        sink.channel(record)
+    done.data_end |= opcode == Opcode.DATA_END
+    done.footer |= opcode == Opcode.FOOTER
+    return True
+
+
+def _reason(err: Exception) -> str:
+    """What an exception from parsing a record says, in one line."""
+    text = str(err).strip().splitlines()
+    return text[0] if text else type(err).__name__
 
 
 def _parse(opcode: int, body: bytes):
@@ -372,14 +446,21 @@ def _hand_over(pending: list[bytes], sink: RecordSink) -> None:
     pending.clear()
 
 
+class UnsupportedChunk(Exception):
+    """A chunk compressed with an algorithm this reader does not have."""
+
+
 def decompress(chunk: Chunk) -> np.ndarray:
-    """The records of a chunk as a byte array.
+    """The records of a chunk as a byte array, checked against the chunk's CRC when it has one.
 
     Raises:
-        IncompleteChunk: the data is cut short or corrupt.
-        TrajectoryError: an unsupported compression.
+        IncompleteChunk: the data is cut short or does not decompress.
+        CorruptRecord: an absurd uncompressed size, or records whose CRC differs.
+        UnsupportedChunk: an unsupported compression.
 
     """
+    if chunk.uncompressed_size > MAX_CHUNK_BYTES:
+        raise CorruptRecord(f"it claims {chunk.uncompressed_size} uncompressed bytes (at most {MAX_CHUNK_BYTES} are read)")
     try:
         if chunk.compression == "zstd":
             import zstandard
@@ -392,44 +473,106 @@ def decompress(chunk: Chunk) -> np.ndarray:
         elif chunk.compression == "":
             data = chunk.data
         else:
-            raise TrajectoryError(f"unsupported chunk compression {chunk.compression!r}")
-    except TrajectoryError:
+            raise UnsupportedChunk(f"unsupported chunk compression {chunk.compression!r} (zstd, lz4 or none are read)")
+    except UnsupportedChunk:
         raise
     except Exception as err:  # zstandard.ZstdError, lz4's RuntimeError
-        raise IncompleteChunk(str(err)) from err
+        raise IncompleteChunk(f"its data does not decompress ({_reason(err)})") from err
     if len(data) != chunk.uncompressed_size:
-        raise IncompleteChunk(f"{len(data)} bytes instead of {chunk.uncompressed_size}")
+        raise IncompleteChunk(f"its data decompresses to {len(data)} bytes instead of {chunk.uncompressed_size}")
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise CorruptRecord(f"its CRC is {zlib.crc32(data):#010x}, the chunk says {chunk.uncompressed_crc:#010x}")
     return np.frombuffer(data, np.uint8)
 
 
 def walk_chunk(buffer: np.ndarray, sink: RecordSink) -> None:
     """Walk the records of a decompressed chunk.
 
-    Message records go to the sink in vectorised batches (runs of equal-size records are
-    found with one gather); schema and channel records are parsed by mcap.
+    The record boundaries come from :func:`record_boundaries`, whatever the mix of record
+    sizes; schema and channel records are parsed by mcap and handed over first, then every
+    message record in one vectorised batch. Records of other channels are handed over as
+    offsets only: what the sink does not decode costs nothing more.
+
+    Raises:
+        CorruptRecord: a record's length runs past the chunk's end (nothing is handed over).
+
+    """
+    opcodes, starts, lengths = record_boundaries(buffer)
+    for k in np.flatnonzero((opcodes == Opcode.SCHEMA) | (opcodes == Opcode.CHANNEL)).tolist():
+        opcode, at = int(opcodes[k]), int(starts[k])
+        parsed = _parse(opcode, buffer[at + RECORD_HEADER:at + RECORD_HEADER + int(lengths[k])].tobytes())
+        (sink.schema if opcode == Opcode.SCHEMA else sink.channel)(parsed)
+    messages = opcodes == Opcode.MESSAGE
+    if messages.any():
+        sink.messages(buffer, starts[messages], lengths[messages])
+
+
+_NUMPY_RUNS = 16  # runs of equal-size records walked with numpy before the compiled walk takes over
+_LONG_RUN = 256  # records: a shorter run hands the rest of the chunk to the compiled walk
+MESSAGE_BODY = MESSAGE_HEADER - RECORD_HEADER  # the least body of a Message record [bytes]
+_CORRUPT = {
+    "overrun": "its length runs past the end of the chunk's records",
+    "short": f"a Message record shorter than its {MESSAGE_BODY}-byte header",
+    "trailing": f"fewer than {RECORD_HEADER} bytes left after the last record",
+}
+
+
+def record_boundaries(buffer: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Opcode, byte offset and length field of every record of a decompressed chunk ``(k,)`` each.
+
+    A chunk of one topic is a few runs of equal-size message records, each found with one
+    vectorised check; when the runs are short (topics of other sizes interleaved), the rest
+    of the chunk is walked by :func:`inertia_study.io.codecs.record_walk.record_table`
+    (compiled; numba is imported only then).
+
+    Raises:
+        CorruptRecord: a record that runs past the end, a message record shorter than its
+            header, or bytes left over after the last record.
+
     """
     size, position = len(buffer), 0
-    starts, lengths = [], []
-    while position + RECORD_HEADER <= size:
+    runs: list[tuple[int, int, int, int]] = []  # opcode, start, length, count
+    for _ in range(_NUMPY_RUNS):
+        if position + RECORD_HEADER > size:
+            break
         opcode = int(buffer[position])
         length = int(buffer[position + 1:position + RECORD_HEADER].view("<u8")[0])
-        record = RECORD_HEADER + length
-        if opcode == Opcode.MESSAGE:
-            run = _run_length(buffer, position, length, size)
-            starts.append(position + record * np.arange(run))
-            lengths.append(np.full(run, length))
-            position += run * record
-            continue
-        if opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
-            parsed = _parse(opcode, buffer[position + RECORD_HEADER:position + record].tobytes())
-            (sink.schema if opcode == Opcode.SCHEMA else sink.channel)(parsed)
-        position += record
-    if starts:
-        sink.messages(buffer, np.concatenate(starts), np.concatenate(lengths))
+        if length > size - position - RECORD_HEADER:
+            raise _corrupt("overrun", position, size)
+        if opcode == Opcode.MESSAGE and length < MESSAGE_BODY:
+            raise _corrupt("short", position, size)
+        run = _run_length(buffer, position, length, size) if opcode == Opcode.MESSAGE else 1
+        runs.append((opcode, position, length, run))
+        position += run * (RECORD_HEADER + length)
+        if run < _LONG_RUN:
+            break  # sizes change often here: the compiled walk does the rest
+    opcodes = [np.full(run, opcode, np.uint8) for opcode, _, _, run in runs]
+    starts = [at + (RECORD_HEADER + length) * np.arange(run, dtype=np.int64) for _, at, length, run in runs]
+    lengths = [np.full(run, length, np.int64) for _, _, length, run in runs]
+    if position + RECORD_HEADER <= size:
+        from inertia_study.io.codecs import record_walk
+
+        rest, at, more, status, offset = record_walk.record_table(
+            buffer[position:], header=RECORD_HEADER, opcode=int(Opcode.MESSAGE), least=MESSAGE_BODY)
+        if status != record_walk.COMPLETE:
+            why = {record_walk.OVERRUN: "overrun", record_walk.SHORT: "short", record_walk.TRAILING: "trailing"}
+            raise _corrupt(why[status], position + offset, size)
+        opcodes.append(rest)
+        starts.append(at + position)
+        lengths.append(more)
+    elif position != size:
+        raise _corrupt("trailing", position, size)
+    if not opcodes:
+        return np.zeros(0, np.uint8), np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate(opcodes), np.concatenate(starts), np.concatenate(lengths)
+
+
+def _corrupt(why: str, offset: int, size: int) -> CorruptRecord:
+    return CorruptRecord(f"its record at byte {offset} of {size} uncompressed bytes is corrupt: {_CORRUPT[why]}")
 
 
 def _run_length(buffer: np.ndarray, position: int, length: int, size: int) -> int:
-    """How many message records of ``length`` follow each other from ``position``."""
+    """How many message records of ``length`` follow each other from ``position`` (all within ``size``)."""
     record = RECORD_HEADER + length
     run, batch = 1, 16
     while True:

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from inertia_study.errors import TrajectoryError
-from inertia_study.io.codecs.jointstate_cdr import JOINT_STATE, Layout, decode, matches, parse_layout
+from inertia_study.io.codecs.jointstate_cdr import JOINT_STATE, Layout, decode, gather, matches, parse_layout
 from inertia_study.io.codecs.mcap_records import (
     MAGIC,
     MESSAGE_HEADER,
@@ -41,8 +41,10 @@ class _Topic:
     schema: str
     encoding: str
     layouts: list[Layout] = field(default_factory=list)
-    parts: dict[int, dict[str, list]] = field(default_factory=dict)  # layout -> field -> arrays per chunk
+    parts: dict[int, dict[str, list]] = field(default_factory=dict)  # layout -> field -> arrays per batch
     count: int = 0
+    pending: dict[int, list[np.ndarray]] = field(default_factory=dict)  # record length -> rows, not decoded yet
+    pending_count: int = 0
 
 
 class _Scanner:
@@ -69,7 +71,10 @@ class _Scanner:
         return topic.schema == JOINT_STATE and topic.encoding == "cdr"
 
     def messages(self, buffer: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> None:
-        """Decode the message records at ``starts`` (record lengths ``lengths``) of ``buffer``."""
+        """Copy the records of decoded topics out of ``buffer``; decode them once :data:`BATCH` are pending.
+
+        Records of other channels are skipped: only their channel id is read.
+        """
         if not starts.size:
             return
         channel = message_field(buffer, starts, "channel_id")
@@ -78,7 +83,23 @@ class _Scanner:
             if topic is None or not self.decodes(topic):
                 continue
             pick = channel == cid
-            self._decode(topic, buffer, starts[pick], lengths[pick])
+            for length, rows in record_rows(buffer, starts[pick], lengths[pick]):
+                topic.pending.setdefault(length, []).append(rows)
+                topic.pending_count += len(rows)
+            if topic.pending_count >= BATCH:
+                self.flush(topic)
+
+    def flush(self, topic: _Topic | None = None) -> None:
+        """Decode the pending records of ``topic`` (default: of every topic)."""
+        for one in [topic] if topic is not None else list(self.topics.values()):
+            for length, parts in one.pending.items():
+                rows = np.concatenate(parts) if len(parts) > 1 else parts[0]
+                parts.clear()
+                size = rows.shape[1]
+                self._decode(one, rows.reshape(-1), size * np.arange(len(rows), dtype=np.int64),
+                             np.full(len(rows), length, np.int64))
+            one.pending.clear()
+            one.pending_count = 0
 
     def _decode(self, topic: _Topic, buffer: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> None:
         log = message_field(buffer, starts, "log_time").astype(np.int64)
@@ -108,30 +129,65 @@ class _Scanner:
         return layout
 
 
-def check_magic(path: Path) -> int:
-    """The file size; an error unless the file starts with the MCAP magic bytes."""
+BATCH = 1 << 16  # messages of a topic collected (as rows of record bytes) before they are decoded together
+
+
+def record_rows(buffer: np.ndarray, starts: np.ndarray, lengths: np.ndarray):
+    """``(record length, rows)`` for each record size: the records at ``starts`` copied into ``(m, size)`` rows.
+
+    One gather per size (a strided copy when the records are evenly spaced, as in a topic
+    alone); the decoder then reads every field of a batch of many chunks through strided
+    views, so its cost per chunk does not depend on what other topics lie between.
+    """
+    sizes = [int(lengths[0])] if np.all(lengths == lengths[0]) else np.unique(lengths).tolist()
+    for length in sizes:
+        at = starts if len(sizes) == 1 else starts[lengths == length]
+        yield length, gather(buffer, at, 0, RECORD_HEADER + length, "u1")
+
+
+def check_magic(path: Path) -> tuple[int, bool]:
+    """The file size, and whether it also ends with the magic (a file written to the end).
+
+    Raises:
+        TrajectoryError: unreadable, or the file does not start with the MCAP magic bytes.
+
+    """
     try:
         with path.open("rb") as handle:
             head = handle.read(len(MAGIC))
-        size = path.stat().st_size
+            size = path.stat().st_size
+            handle.seek(max(len(MAGIC), size - len(MAGIC)))
+            tail = handle.read(len(MAGIC))
     except OSError as err:
         raise TrajectoryError(f"{path}: cannot read: {err.strerror or err}") from err
     if head != MAGIC:
         raise TrajectoryError(f"{path}: not an MCAP file (it does not start with the MCAP magic bytes)")
-    return size
+    return size, tail == MAGIC
 
 
 def scan(path: Path, topic: str | None) -> tuple[_Scanner, str | None]:
-    """Read every complete record of ``path``; the scanner, and a note if the file is cut short."""
-    size = check_magic(path)
+    """Read every complete record of ``path``; the scanner, and a note if the file is cut short.
+
+    A file that ends with the MCAP magic was written to its end, so a record there that
+    cannot be read is corruption, not a cut: an error with its byte offset. A file without
+    the closing magic (a recorder killed before closing it) gives every complete chunk.
+
+    Raises:
+        TrajectoryError: not MCAP, or a corrupt record in a complete file.
+
+    """
+    size, closed = check_magic(path)
     scanner = _Scanner(path, topic)
     with path.open("rb", buffering=1 << 20) as handle:
         handle.seek(len(MAGIC))
-        done = read_linear(handle, size, scanner)
+        done = read_linear(handle, size, scanner, source=str(path))
+    scanner.flush()
     if done.footer:
         return scanner, None
     if done.data_end:
-        return scanner, f"{path}: the summary section is cut short (every message was read)"
+        return scanner, f"{path}: the summary section is cut short or corrupt (every message was read): {done.stopped}"
+    if closed:
+        raise TrajectoryError(f"{path}: corrupt MCAP file: {done.stopped}")
     lost = size - done.good
     return scanner, (f"{path}: file cut short (or corrupt) after byte {done.good}: read {done.chunks} complete "
                      f"chunk(s); the last {lost} bytes ({100.0 * lost / size:.3g}% of the file) were lost")
