@@ -66,7 +66,9 @@ def load_trajectory(path: Path, robot: Robot, options: TrajectoryOptions | None 
         named = ", ".join(f"{{{name}}}" for name in used)
         raise TrajectoryError(f"{path}: {named} apply to .mcap recordings only", parameters=used)
     if suffix == ".csv":
-        trajectory = read_csv_trajectory(path, robot.joint_names)
+        revolute = {name: (float(lower), float(upper)) for name, kind, lower, upper
+                    in zip(robot.joint_names, robot.joint_types, robot.lower, robot.upper) if kind == "revolute"}
+        trajectory = read_csv_trajectory(path, robot.joint_names, revolute=revolute)
     else:
         from inertia_study.io.readers.program_yaml import read_program
         from inertia_study.trajectory.programs import generate_program
