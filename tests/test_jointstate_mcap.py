@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
+import io
+import re
+import struct
+import zlib
+
 import numpy as np
 import pytest
+import zstandard
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
+from mcap.records import Chunk, DataEnd, Footer
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from mcap_ros2.decoder import DecoderFactory
@@ -347,3 +356,143 @@ def test_two_layouts_of_the_same_joints_interleave_in_time(tmp_path):
     tr = read(write_bag(tmp_path / "two.mcap", messages))
     np.testing.assert_array_equal(tr.q, q)
     assert not any("out of time order" in n for n in tr.notes)
+
+
+# -- interleaved topics, corrupt records, CRCs ------------------------------------------
+
+
+def raw_bag(path, *, others=True, compression=CompressionType.ZSTD, chunk_size=4096, crcs=True, samples=500):
+    """/joint_states (3 joints, velocities) alone or interleaved with topics of other sizes, as rosbag2 writes them."""
+    rng = np.random.default_rng(7)
+    t = np.arange(samples) * 0.002
+    q, qd = motion(t)
+    stamps = T0 + np.round(t * 1e9).astype(np.int64) + rng.integers(-5000, 5000, samples)
+    payloads = encode(stamps, JOINTS, q, qd)
+    left = encode(stamps, ("l1", "l2"), q[:, :2], None, frame_id="left_base")
+    with path.open("wb") as handle:
+        writer = McapWriter(handle, compression=compression, chunk_size=chunk_size, enable_crcs=crcs)
+        writer.start(profile="ros2")
+        schema = writer.register_schema("sensor_msgs/msg/JointState", "ros2msg", JOINT_STATE_MSGDEF.encode())
+        channel = writer.register_channel("/joint_states", "cdr", schema)
+        if others:
+            tf = writer.register_channel("/tf", "cdr", writer.register_schema("tf2_msgs/msg/TFMessage", "ros2msg", b""))
+            arm = writer.register_channel("/left_arm/joint_states", "cdr", schema)
+            camera = writer.register_channel("/camera", "cdr", writer.register_schema("sensor_msgs/msg/Image", "ros2msg", b""))
+        for k, stamp in enumerate(stamps.tolist()):
+            writer.add_message(channel, stamp + 1000, payloads[k].tobytes(), stamp, sequence=k)
+            if others:
+                writer.add_message(tf, stamp + 2000, rng.bytes(int(rng.choice([40, 104, 168]))), stamp)
+                if k % 3 == 0:
+                    writer.add_message(arm, stamp + 3000, left[k].tobytes(), stamp)
+                if k % 50 == 0:
+                    writer.add_message(camera, stamp + 4000, rng.bytes(1500), stamp)
+        writer.finish()
+    return path, q, qd
+
+
+def test_an_interleaved_bag_reads_exactly_like_the_topic_alone(tmp_path):
+    alone, q, qd = raw_bag(tmp_path / "alone.mcap", others=False)
+    mixed, _, _ = raw_bag(tmp_path / "mixed.mcap")
+    one, many = read_recording(alone), read_recording(mixed, "/joint_states")
+    assert many.messages == one.messages == 500
+    for a, b in zip(one.series, many.series, strict=True):
+        assert a.names == b.names
+        for name in ("header_ns", "log_ns", "position", "velocity"):
+            np.testing.assert_array_equal(getattr(b, name), getattr(a, name))
+    tr = read(mixed, topic="/joint_states")
+    np.testing.assert_array_equal(tr.q, read(alone).q)
+    np.testing.assert_array_equal(tr.q, q)
+    with pytest.raises(TrajectoryError, match=r"several .*JointState topics \(/joint_states, /left_arm/joint_states\)"):
+        read_recording(mixed)
+    other = read_recording(mixed, "/left_arm/joint_states")
+    assert other.messages == 167 and other.series[0].names == ("l1", "l2")
+
+
+def chunk_offsets(data):
+    """(start, end) of every top-level Chunk record, and the Chunk records."""
+    found, position = [], 8
+    while position + 9 <= len(data) - 8:
+        opcode, length = struct.unpack_from("<BQ", data, position)
+        if opcode == Opcode.CHUNK:
+            found.append((position, position + 9 + length))
+        position += 9 + length
+    return found
+
+
+def test_the_writer_writes_real_crcs(tmp_path):
+    t = np.arange(3000) * 0.005
+    q, qd = motion(t)
+    path = tmp_path / "crc.mcap"
+    write_jointstate_mcap(path, make_trajectory(t, q, JOINTS, qd=qd, qdd=np.zeros_like(q)))
+    data = path.read_bytes()
+    list(StreamReader(io.BytesIO(data), validate_crcs=True).records)  # raises on a wrong CRC
+    records = list(StreamReader(io.BytesIO(data), emit_chunks=True).records)
+    chunks = [r for r in records if isinstance(r, Chunk)]
+    assert chunks and all(c.uncompressed_crc != 0 for c in chunks)
+    for chunk in chunks:
+        assert zlib.crc32(zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)) \
+            == chunk.uncompressed_crc
+    data_end = next(r for r in records if isinstance(r, DataEnd))
+    start = data.rindex(b"\x0f" + struct.pack("<Q", 4) + struct.pack("<I", data_end.data_section_crc))
+    assert data_end.data_section_crc == zlib.crc32(data[:start]) != 0
+    assert next(r for r in records if isinstance(r, Footer)).summary_crc != 0
+
+
+@pytest.mark.parametrize("compression", [CompressionType.ZSTD, CompressionType.NONE])
+def test_a_bit_flip_in_a_chunk_is_an_error_with_its_byte_offset(tmp_path, compression):
+    path, _, _ = raw_bag(tmp_path / "a.mcap", compression=compression)
+    data = bytearray(path.read_bytes())
+    start, end = chunk_offsets(data)[2]
+    data[end - 40] ^= 0x10  # inside the chunk's (compressed) records
+    path.write_bytes(bytes(data))
+    with pytest.raises(TrajectoryError, match=rf"corrupt MCAP file: the chunk record at byte {start} is unreadable: its (CRC|data)"):
+        read_recording(path, "/joint_states")
+
+
+def test_absurd_lengths_are_errors_not_memory_errors(tmp_path):
+    path, _, _ = raw_bag(tmp_path / "a.mcap", compression=CompressionType.NONE, crcs=False)
+    clean = path.read_bytes()
+    start, _ = chunk_offsets(clean)[1]
+    cases = {
+        "top level": (start + 1, "claims 18446744073709551615 bytes"),  # the chunk record's own length
+        "uncompressed size": (start + 9 + 16, "claims 18446744073709551615 uncompressed bytes"),
+        "record in a chunk": (start + 9 + 8 + 8 + 8 + 4 + 4 + 8 + 1, "past the end of the chunk's records"),
+    }
+    for at, message in cases.values():
+        data = bytearray(clean)
+        data[at:at + 8] = b"\xff" * 8
+        path.write_bytes(bytes(data))
+        with pytest.raises(TrajectoryError, match=rf"corrupt MCAP file: .*byte {start}.*{re.escape(message)}"):
+            read_recording(path, "/joint_states")
+
+
+def test_seeded_mutations_give_an_error_or_the_true_data(tmp_path):
+    """Byte flips, overwritten words and cuts (fixed seeds): never another exception; with CRCs, never other numbers."""
+    path, q, _ = raw_bag(tmp_path / "a.mcap", samples=300)
+    clean = path.read_bytes()
+    rng = np.random.default_rng(20261215)
+    outcomes = {"error": 0, "same": 0, "cut": 0}
+    for trial in range(120):
+        data = bytearray(clean)
+        kind = trial % 3
+        if kind == 0:
+            for at in rng.integers(8, len(data) - 8, rng.integers(1, 4)):
+                data[at] ^= 1 << int(rng.integers(0, 8))
+        elif kind == 1:
+            at = int(rng.integers(8, len(data) - 16))
+            data[at:at + 8] = rng.bytes(8)
+        else:
+            data = data[:int(rng.integers(8, len(data)))]
+        path.write_bytes(bytes(data))
+        try:
+            tr = read(path, topic="/joint_states")
+        except TrajectoryError:
+            outcomes["error"] += 1
+            continue
+        if kind == 2:
+            np.testing.assert_array_equal(tr.q, q[:tr.samples])  # a prefix: the complete chunks
+            outcomes["cut"] += 1
+        else:
+            np.testing.assert_array_equal(tr.q, q)  # a CRC or a structure check caught everything else
+            outcomes["same"] += 1
+    assert all(outcomes.values())

@@ -2,8 +2,9 @@
 
 The file is what rosbag2 records: profile ``ros2``, schema ``sensor_msgs/msg/JointState`` in
 ``ros2msg`` with its dependencies, channel encoding ``cdr``, header stamps and log times
-equal. Written with mcap's own :class:`~mcap.writer.Writer`; reading them back is
-:mod:`inertia_study.io.readers.jointstate_mcap`.
+equal. Written with mcap's own :class:`~mcap.writer.Writer`, every CRC computed (each chunk's,
+the data section's and the summary's), so a reader detects a flipped bit; reading them back
+is :mod:`inertia_study.io.readers.jointstate_mcap` (which checks the chunk CRCs).
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ def write_jointstate_mcap(
     stamps = start_ns + np.round(np.asarray(trajectory.t) * 1e9).astype(np.int64)
     payloads = encode(stamps, trajectory.joint_names, trajectory.q, trajectory.qd, frame_id=frame_id)
     with atomic_stream(path) as handle:
-        writer = Writer(handle, compression=CompressionType.ZSTD)
+        writer = Writer(handle, compression=CompressionType.ZSTD, enable_crcs=True, enable_data_crcs=True)
         writer.start(profile="ros2", library="inertia-study")
         schema = writer.register_schema(JOINT_STATE, "ros2msg", JOINT_STATE_DEFINITION.encode())
         channel = writer.register_channel(topic, "cdr", schema)
