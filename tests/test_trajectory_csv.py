@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import re
+import warnings
+from dataclasses import replace
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -97,3 +102,139 @@ def test_bad_csv(tmp_path, text, message, location):
         read_csv_trajectory(path, JOINTS)
     assert message in str(err.value)
     assert f"{path}{location}" in str(err.value)
+
+
+def rows_text(t, q):
+    return "".join(f"{ti!r},{qa!r},{qb!r}\n" for ti, qa, qb in zip(t.tolist(), *q.T.tolist()))
+
+
+def smooth(samples=400, period=0.005):
+    t = np.arange(samples) * period
+    return t, np.column_stack([np.sin(t), np.cos(2 * t)])
+
+
+def test_numbers_equal_an_independent_parser(tmp_path, rng):
+    """pyarrow's numbers are Python's float() of the same text, bit for bit (random values, all exponents)."""
+    t = np.cumsum(rng.uniform(1e-3, 2e-3, 5000))
+    q = rng.normal(size=(5000, 2)) * 10.0 ** rng.integers(-12, 5, size=(5000, 2))
+    path = write_csv(tmp_path, "t,a,b\n" + rows_text(t, q))
+    loaded = read_csv_trajectory(path, JOINTS)
+    expected = np.array([[float(x) for x in line.split(",")] for line in path.read_text().splitlines()[1:]])
+    np.testing.assert_array_equal(loaded.t, expected[:, 0])
+    np.testing.assert_array_equal(loaded.q, expected[:, 1:])
+
+
+LEGITIMATE = {
+    "byte-order mark": lambda body: "\ufeff" + "t,a,b\n" + body,
+    "comments before the header": lambda body: '# robot: "x"\n#\nt,a,b\n' + body,
+    "comments and blank lines between rows": lambda body: "t,a,b\n\n" + body.replace("\n", "\n# a, b, c\n\n   \n", 3),
+    "a comment after the numbers": lambda body: "t,a,b\n" + body.replace("\n", "  # note\n", 1),
+    "CRLF line ends": lambda body: "t,a,b\r\n" + body.replace("\n", "\r\n"),
+    "spaces around cells": lambda body: "t, a, b\n" + body.replace(",", " , "),
+}
+
+
+@pytest.mark.parametrize("name", list(LEGITIMATE))
+def test_legitimate_variants_are_read(tmp_path, name):
+    t, q = smooth()
+    path = tmp_path / "v.csv"
+    path.write_bytes(LEGITIMATE[name](rows_text(t, q)).encode("utf-8"))
+    loaded = read_csv_trajectory(path, JOINTS)
+    np.testing.assert_array_equal(loaded.t, t)
+    np.testing.assert_array_equal(loaded.q, q)
+
+
+def late(text, line, row):
+    """``text`` (a CSV with a header) with data line ``line`` (1-based in the file) replaced by ``row``."""
+    lines = text.splitlines(keepends=True)
+    lines[line - 1] = row
+    return "".join(lines)
+
+
+@pytest.mark.parametrize(("row", "message", "column"), [
+    ("1.25,x,3\n", "not a number: 'x'", "a"),
+    ("1.25,1\n", "expected 3 values, found 2", None),
+    ("1.25,1e400,3\n", "value must be finite, found '1e400'", "a"),
+    ("1.25,2,1e308\n", "value 1e308 is beyond the limit of 1e+12", "b"),
+    ("1e308,2,3\n", "time 1e308 is beyond the limit of 1e+12 s", "t"),
+    ("0.005,2,3\n", "time must be strictly increasing: sample 250 at t = 0.005 s follows t = 1.245 s", "t"),
+])
+def test_a_bad_row_far_into_the_file_is_located(tmp_path, row, message, column):
+    """Past pyarrow's first blocks (the streaming re-read finds the block, Python scans only that)."""
+    t, q = smooth(samples=60000, period=0.005)
+    text = "t,a,b\n" + rows_text(t, q)
+    line = 50002 if "increasing" not in message else 252
+    path = write_csv(tmp_path, late(text, line, row))
+    assert path.stat().st_size > 2 * (1 << 20)
+    with pytest.raises(TrajectoryError) as err:
+        read_csv_trajectory(path, JOINTS)
+    location = f"{path}:{line}" + (f" (column {column!r})" if column else "") + ": "
+    assert str(err.value).startswith(location) and message in str(err.value)
+
+
+def test_a_byte_that_is_not_utf8_names_its_line(tmp_path):
+    t, q = smooth(samples=2000)
+    text = ("t,a,b\n" + rows_text(t, q)).encode()
+    for where_, data in (("a cell", text.replace(b"\n1.0,", b"\n1.\xe9,", 1)),
+                         ("a comment", text.replace(b"\n1.0,", b"\n# M\xfcller\n1.0,", 1))):
+        path = tmp_path / "latin1.csv"
+        path.write_bytes(data)
+        line = data[:data.index(b"\xe9" if "cell" in where_ else b"\xfc")].count(b"\n") + 1
+        with pytest.raises(TrajectoryError, match=rf"{re.escape(str(path))}:{line}: not UTF-8 text: byte 0x"):
+            read_csv_trajectory(path, JOINTS)
+
+
+def test_header_only_says_no_samples_and_warns_nothing(tmp_path):
+    path = write_csv(tmp_path, "# made by hand\nt,a,b\n\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(TrajectoryError, match=r":2: a trajectory needs at least 2 samples, found 0"):
+            read_csv_trajectory(path, JOINTS)
+
+
+def test_degrees_are_refused_on_limited_revolute_joints(tmp_path):
+    t, q = smooth()
+    path = write_csv(tmp_path, "t,a,b\n" + rows_text(t, np.degrees(q)))
+    with pytest.raises(TrajectoryError, match=r"\.csv:\d+ \(column 'a'\): .* beyond a full turn .*positions are radians"):
+        read_csv_trajectory(path, JOINTS, revolute={"a": (-3.0, 3.0), "b": (-3.0, 3.0)})
+    read_csv_trajectory(path, JOINTS, revolute={"a": (-np.inf, np.inf), "b": (-np.inf, np.inf)})  # continuous joints
+    read_csv_trajectory(path, JOINTS)  # prismatic (or unknown) joints: metres may be large
+
+
+@pytest.mark.parametrize(("scale", "suffix", "message"), [
+    (np.degrees(1.0), "qd", "velocities of joint 'a' disagree .* 57.3 times too large: degrees while positions are radians"),
+    (-1.0, "qd", "velocities of joint 'a' disagree .* wrong sign"),
+    (np.degrees(1.0), "qdd", "accelerations of joint 'a' disagree .* 57.3 times too large"),
+])
+def test_given_derivatives_must_agree_with_the_positions(tmp_path, scale, suffix, message):
+    t, q = smooth()
+    qd = np.column_stack([np.cos(t), -2 * np.sin(2 * t)])
+    qdd = np.column_stack([-np.sin(t), -4 * np.cos(2 * t)])
+    values = {"qd": qd, "qdd": qdd}
+    values[suffix] = values[suffix] * np.array([scale, 1.0])
+    table = np.column_stack([t, q, values["qd"], values["qdd"]])
+    header = "t,a,b,a.qd,b.qd,a.qdd,b.qdd\n"
+    path = write_csv(tmp_path, header + "".join(",".join(repr(float(x)) for x in row) + "\n" for row in table))
+    with pytest.raises(TrajectoryError, match=rf"\.csv:1 \(column 'a\.{suffix}'\): {message}"):
+        read_csv_trajectory(path, JOINTS)
+    values[suffix] = values[suffix] / np.array([scale, 1.0])  # the true ones are read
+    table = np.column_stack([t, q, values["qd"], values["qdd"]])
+    path = write_csv(tmp_path, header + "".join(",".join(repr(float(x)) for x in row) + "\n" for row in table))
+    assert read_csv_trajectory(path, JOINTS).derivatives == "given"
+
+
+def test_a_robot_csv_in_degrees_is_refused_by_load_trajectory(tmp_path):
+    """The shipped RL15 demo (radians, with qd and qdd) is read; the same numbers in degrees are not."""
+    from inertia_study.io.readers.robots import load_robot
+    from inertia_study.io.readers.trajectories import load_trajectory
+    from inertia_study.io.resources import TRAJECTORIES
+
+    robot = load_robot("rl15")
+    demo = Path(TRAJECTORIES) / "rl15-demo.csv"
+    trajectory = load_trajectory(demo, robot)
+    assert trajectory.derivatives == "given"
+    degrees = tmp_path / "demo-deg.csv"
+    write_csv_trajectory(degrees, replace(trajectory, q=np.degrees(trajectory.q), qd=np.degrees(trajectory.qd),
+                                          qdd=np.degrees(trajectory.qdd)))
+    with pytest.raises(TrajectoryError, match=r"demo-deg\.csv:\d+ \(column 'A\d'\): .*positions are radians"):
+        load_trajectory(degrees, robot)
