@@ -496,3 +496,21 @@ def test_seeded_mutations_give_an_error_or_the_true_data(tmp_path):
             np.testing.assert_array_equal(tr.q, q)  # a CRC or a structure check caught everything else
             outcomes["same"] += 1
     assert all(outcomes.values())
+
+
+def test_a_recording_in_degrees_is_refused(tmp_path):
+    """Positions far beyond a full turn and the limits of a revolute joint: radians are expected."""
+    from inertia_study.io.readers.robots import load_robot
+    from inertia_study.io.readers.trajectories import load_trajectory
+
+    robot = load_robot("rl15")
+    t = np.arange(200) * 0.01
+    q = 0.5 * np.sin(t[:, None] * np.arange(1, 7))
+    for scale, ok in ((1.0, True), (np.degrees(1.0), False)):
+        path = tmp_path / f"deg{ok}.mcap"
+        write_jointstate_mcap(path, make_trajectory(t, q * scale, robot.joint_names))
+        if ok:
+            np.testing.assert_allclose(load_trajectory(path, robot).q, q, rtol=0, atol=1e-15)
+        else:
+            with pytest.raises(TrajectoryError, match=r"joint 'A\d' is at .* far beyond a full turn .*positions are radians"):
+                load_trajectory(path, robot)

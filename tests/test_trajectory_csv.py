@@ -195,7 +195,7 @@ def test_header_only_says_no_samples_and_warns_nothing(tmp_path):
 def test_degrees_are_refused_on_limited_revolute_joints(tmp_path):
     t, q = smooth()
     path = write_csv(tmp_path, "t,a,b\n" + rows_text(t, np.degrees(q)))
-    with pytest.raises(TrajectoryError, match=r"\.csv:\d+ \(column 'a'\): .* beyond a full turn .*positions are radians"):
+    with pytest.raises(TrajectoryError, match=r"\.csv:2 \(column 'b'\): 57.2958 .* far beyond a full turn .*positions are radians"):
         read_csv_trajectory(path, JOINTS, revolute={"a": (-3.0, 3.0), "b": (-3.0, 3.0)})
     read_csv_trajectory(path, JOINTS, revolute={"a": (-np.inf, np.inf), "b": (-np.inf, np.inf)})  # continuous joints
     read_csv_trajectory(path, JOINTS)  # prismatic (or unknown) joints: metres may be large

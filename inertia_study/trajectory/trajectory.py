@@ -246,6 +246,36 @@ def limit_violations(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> lis
     return found
 
 
+FULL_TURN = 2 * np.pi  # [rad]
+DEGREES_MARGIN = 1.5  # a revolute position beyond this many times its largest |limit| (and a full turn) looks like degrees
+
+
+def looks_like_degrees(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, revolute: np.ndarray) -> tuple[int, int] | None:
+    """The first ``(sample, axis)`` whose position looks like degrees, or None.
+
+    A revolute axis with limits whose value is beyond a full turn and beyond
+    ``DEGREES_MARGIN`` times its largest limit in magnitude: recordings leave their limits
+    by small margins, degrees by a factor of up to 57. Axes without limits (continuous
+    joints, which may turn many times) and prismatic axes are not judged.
+
+    Args:
+        q: positions ``(T, n)``.
+        lower: lower position limits ``(n,)`` [rad or m] (infinite: none).
+        upper: upper position limits ``(n,)``.
+        revolute: ``(n,)`` True for revolute axes.
+
+    """
+    first: tuple[int, int] | None = None
+    for axis in np.flatnonzero(revolute):
+        bound = max(abs(float(lower[axis])), abs(float(upper[axis])))
+        if not np.isfinite(bound):
+            continue
+        beyond = np.flatnonzero(np.abs(q[:, axis]) > max(FULL_TURN, DEGREES_MARGIN * bound))
+        if beyond.size and (first is None or beyond[0] < first[0]):
+            first = (int(beyond[0]), int(axis))
+    return first
+
+
 def window_trajectory(trajectory: Trajectory, start: float | None = None, end: float | None = None) -> Trajectory:
     """The samples with ``start <= t <= end`` [s] (either bound may be ``None``)."""
     t = trajectory.t

@@ -10,10 +10,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from inertia_study.errors import TrajectoryError
 from inertia_study.io.readers.trajectory_csv import read_csv_trajectory
 from inertia_study.model.robot import Robot
-from inertia_study.trajectory.trajectory import Trajectory, window_trajectory
+from inertia_study.trajectory.trajectory import Trajectory, looks_like_degrees, window_trajectory
 
 READERS = {".csv": "CSV trajectory", ".yaml": "motion program", ".yml": "motion program", ".mcap": "rosbag2 MCAP recording"}
 
@@ -45,6 +47,18 @@ class TrajectoryOptions:
         return [name for name, on in used if on]
 
 
+def check_radians(trajectory: Trajectory, robot: Robot) -> None:
+    """Raise when a recorded revolute position looks like degrees (far beyond a full turn and its limits)."""
+    found = looks_like_degrees(trajectory.q, robot.lower, robot.upper, np.array(robot.joint_types) == "revolute")
+    if found is not None:
+        k, axis = found
+        raise TrajectoryError(
+            f"{trajectory.source}: joint {robot.joint_names[axis]!r} is at {trajectory.q[k, axis]:.6g} at t = "
+            f"{trajectory.t[k]:.6g} s, far beyond a full turn and its limits {robot.lower[axis]:.4g} .. "
+            f"{robot.upper[axis]:.4g} rad: positions are radians (this looks like degrees)"
+        )
+
+
 def load_trajectory(path: Path, robot: Robot, options: TrajectoryOptions | None = None) -> Trajectory:
     """The trajectory in ``path`` for ``robot`` (its joints, in its order)."""
     options = options or TrajectoryOptions()
@@ -57,10 +71,12 @@ def load_trajectory(path: Path, robot: Robot, options: TrajectoryOptions | None 
         from inertia_study.io.readers.jointstate_mcap import read_recording
         from inertia_study.trajectory.recorded import recording_trajectory
 
-        return recording_trajectory(
+        trajectory = recording_trajectory(
             read_recording(path, options.topic), robot.joint_names, fix=options.fix, time=options.time,
             resample_period=options.resample, start=options.start, end=options.end,
         )
+        check_radians(trajectory, robot)
+        return trajectory
     if options.recording_only():
         used = options.recording_only()
         named = ", ".join(f"{{{name}}}" for name in used)

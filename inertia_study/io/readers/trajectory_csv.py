@@ -31,9 +31,15 @@ import numpy as np
 
 from inertia_study.errors import TrajectoryError, where
 from inertia_study.trajectory.recorded import VELOCITY_TOLERANCE, velocity_consistency
-from inertia_study.trajectory.trajectory import MAX_TIME, MAX_VALUE, MIN_STEP, Trajectory, make_trajectory
+from inertia_study.trajectory.trajectory import (
+    MAX_TIME,
+    MAX_VALUE,
+    MIN_STEP,
+    Trajectory,
+    looks_like_degrees,
+    make_trajectory,
+)
 
-FULL_TURN = 2 * math.pi  # [rad] revolute positions beyond this and beyond the joint's limits look like degrees
 DEGREE = math.pi / 180.0
 LOCATE_BLOCK = 1 << 20  # [bytes] block size of the streaming re-read that finds a bad row
 HEADER_LINE_LIMIT = 1 << 20  # [bytes] a longer line before the data is not a CSV header
@@ -433,20 +439,20 @@ def check_values(table: Table) -> None:
                               f"is below the least step of {MIN_STEP:g} s")
 
 
-def check_radians(table: Table, revolute: Mapping[str, tuple[float, float]]) -> None:
-    """Revolute positions beyond a full turn and beyond the joint's limits look like degrees: an error."""
-    for name, (lower, upper) in revolute.items():
-        values = table.series.get(name)
-        if values is None or not (math.isfinite(lower) or math.isfinite(upper)):
-            continue  # a continuous joint may turn many times
-        outside = (np.abs(values) > FULL_TURN) & ((values < lower) | (values > upper))
-        if outside.any():
-            k = int(np.argmax(outside))
-            raise TrajectoryError(
-                f"{table.where(k, name)}{values[k]:.6g} on revolute joint {name!r} is beyond a full turn (2 pi) "
-                f"and beyond its limits {lower:.4g} .. {upper:.4g} rad: positions are radians (this looks like "
-                f"degrees; multiply them by pi/180)"
-            )
+def check_radians(table: Table, joint_names: tuple[str, ...], revolute: Mapping[str, tuple[float, float]]) -> None:
+    """Revolute positions far beyond a full turn and the joint's limits look like degrees: an error."""
+    is_revolute = np.array([j in revolute for j in joint_names])
+    lower = np.array([revolute.get(j, (-math.inf, math.inf))[0] for j in joint_names])
+    upper = np.array([revolute.get(j, (-math.inf, math.inf))[1] for j in joint_names])
+    found = looks_like_degrees(table.matrices[""], lower, upper, is_revolute)
+    if found is not None:
+        k, axis = found
+        name = joint_names[axis]
+        raise TrajectoryError(
+            f"{table.where(k, name)}{table.matrices[''][k, axis]:.6g} on revolute joint {name!r} is far beyond a full "
+            f"turn and its limits {lower[axis]:.4g} .. {upper[axis]:.4g} rad: positions are radians (this looks like "
+            f"degrees; multiply them by pi/180)"
+        )
 
 
 DERIVATIVES = {  # suffix -> (what it is, the column suffix it is the derivative of, that one's name, unit)
@@ -510,8 +516,8 @@ def read_csv_trajectory(
         joint_names: the model's joints, in its order (the file's columns may be in any order).
         half_width: half width of the derivative filter's window [samples].
         revolute: the revolute joints and their position limits ``(lower, upper)`` [rad]
-            (infinite: none); positions beyond a full turn and beyond the limits are refused
-            as degrees.
+            (infinite: none); positions far beyond a full turn and the limits are refused as
+            degrees (:func:`inertia_study.trajectory.trajectory.looks_like_degrees`).
 
     Raises:
         TrajectoryError: the first problem found, with file, line and column.
@@ -532,7 +538,7 @@ def read_csv_trajectory(
     if table.rows < 2:
         raise TrajectoryError(f"{path}: a trajectory needs at least 2 samples, found {table.rows}")
     if revolute:
-        check_radians(table, revolute)
+        check_radians(table, joint_names, revolute)
     qd, qdd = table.matrices.get(".qd"), table.matrices.get(".qdd")
     if qd is not None:
         check_derivative(table, joint_names, "qd")
