@@ -161,8 +161,11 @@ def parse_layout(payload: bytes, context: str = "") -> Layout:
     )
 
 
-def gather(buffer: np.ndarray, offsets: np.ndarray, start: int, count: int, dtype: str) -> np.ndarray:
+def gather(buffer: np.ndarray, offsets: np.ndarray, start: int, count: int, dtype: str, *, view: bool = False) -> np.ndarray:
     """``count`` values of ``dtype`` at ``offsets + start`` of a byte ``buffer``: ``(m, count)``.
+
+    With ``view`` (bytes only, ``dtype`` ``"u1"``) equally spaced offsets give a read-only
+    strided view of ``buffer`` instead of a copy: for comparisons, not for keeping.
 
     Equally spaced offsets (consecutive records of one size, the usual case) are read
     through a strided view of the buffer; others (records of several sizes interleaved) by
@@ -176,6 +179,8 @@ def gather(buffer: np.ndarray, offsets: np.ndarray, start: int, count: int, dtyp
         fits = first + step * (m - 1) + size <= len(buffer)
         if step > 0 and fits and offsets[-1] - offsets[0] == step * (m - 1) and np.all(np.diff(offsets) == step):
             rows = np.lib.stride_tricks.as_strided(buffer[first:], shape=(m, size), strides=(step, 1), writeable=False)
+            if view and dtype == "u1":
+                return rows
             return np.ascontiguousarray(rows).view(dtype).reshape(m, count)
     windows = np.lib.stride_tricks.as_strided(buffer[start:], shape=(max(len(buffer) - start - size + 1, 0), size),
                                               strides=(buffer.strides[0], buffer.strides[0]), writeable=False)
@@ -185,10 +190,10 @@ def gather(buffer: np.ndarray, offsets: np.ndarray, start: int, count: int, dtyp
 def matches(buffer: np.ndarray, offsets: np.ndarray, layout: Layout) -> np.ndarray:
     """Which payloads at ``offsets`` (all of ``layout.length`` bytes) share ``layout``: ``(m,)``."""
     key = np.frombuffer(layout.key, np.uint8)
-    head = gather(buffer, offsets, 0, 4, "u1")
+    head = gather(buffer, offsets, 0, 4, "u1", view=True)
     ok = np.all(head == key[:4], axis=1)
     if layout.names_end > 12:
-        ok &= np.all(gather(buffer, offsets, 12, layout.names_end - 12, "u1") == key[4:], axis=1)
+        ok &= np.all(gather(buffer, offsets, 12, layout.names_end - 12, "u1", view=True) == key[4:], axis=1)
     for at, count in layout.counts:
         ok &= gather(buffer, offsets, at, 1, "<u4")[:, 0] == count
     return ok

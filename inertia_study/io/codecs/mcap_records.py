@@ -27,6 +27,7 @@ from __future__ import annotations
 import io
 import re
 import struct
+import sys
 import zlib
 from collections import deque
 from collections.abc import Sequence
@@ -312,6 +313,7 @@ _BATCH = 65536  # unchunked files: message records handed over per batch
 MAX_CHUNK_BYTES = 1 << 31  # a chunk that claims more uncompressed bytes is refused, not allocated
 
 
+COMPILED_WALK_BYTES = 32 << 20  # files at least this large walk every chunk compiled (numba's start-up is then paid back)
 DECOMPRESS_THREADS = 2  # chunks decompressed (and CRC-checked) while the caller's thread walks earlier ones
 _AHEAD = 4  # chunks read ahead of the one being walked
 
@@ -335,6 +337,7 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
 
     """
     require_tested_mcap()
+    compiled = size >= COMPILED_WALK_BYTES or "numba" in sys.modules
     done = LinearRead()
     pending: list[bytes] = []
     queue: deque[tuple[int, int, Future | None]] = deque()  # (start, end, chunk being decompressed or None)
@@ -344,13 +347,13 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
             while not done.footer:
                 head = handle.read(RECORD_HEADER)
                 if len(head) < RECORD_HEADER:
-                    if _drain(queue, done, sink, source) and (head or position < size):
+                    if _drain(queue, done, sink, source, compiled=compiled) and (head or position < size):
                         done.stopped = f"a record header cut short at byte {position} ({size - position} bytes left)"
                     break
                 opcode, length = struct.unpack("<BQ", head)
                 end = position + RECORD_HEADER + length
                 if end > size:
-                    if _drain(queue, done, sink, source):
+                    if _drain(queue, done, sink, source, compiled=compiled):
                         done.stopped = (f"the record at byte {position} (opcode {opcode:#04x}) claims {length} "
                                         f"bytes, {end - size} more than the file has")
                     break
@@ -359,16 +362,16 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
                     queue.append((position, end, None))
                 elif opcode == Opcode.CHUNK:
                     queue.append((position, end, pool.submit(_parse, opcode, handle.read(length))))
-                    if len(queue) > _AHEAD and not _drain(queue, done, sink, source, keep=_AHEAD):
+                    if len(queue) > _AHEAD and not _drain(queue, done, sink, source, keep=_AHEAD, compiled=compiled):
                         break
                 else:
-                    if not _drain(queue, done, sink, source) or not _record(opcode, head, handle.read(length),
+                    if not _drain(queue, done, sink, source, compiled=compiled) or not _record(opcode, head, handle.read(length),
                                                                             position, done, sink, pending):
                         break
                     done.good = end
                 position = end
             else:
-                _drain(queue, done, sink, source)
+                _drain(queue, done, sink, source, compiled=compiled)
         finally:
             for _, _, future in queue:
                 if future is not None:
@@ -377,13 +380,13 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
     return done
 
 
-def _drain(queue: deque, done: LinearRead, sink: RecordSink, source: str, *, keep: int = 0) -> bool:
+def _drain(queue: deque, done: LinearRead, sink: RecordSink, source: str, *, keep: int = 0, compiled: bool) -> bool:
     """Walk queued chunks in order until ``keep`` are left; False once one is unreadable (the walk ends)."""
     while len(queue) > keep:
         start, end, future = queue.popleft()
         if future is not None:
             try:
-                walk_chunk(future.result(), sink)
+                walk_chunk(future.result(), sink, compiled=compiled)
             except UnsupportedChunk as err:
                 raise TrajectoryError(f"{source}: the chunk at byte {start}: {err}") from None
             except TrajectoryError:
@@ -485,10 +488,11 @@ def decompress(chunk: Chunk) -> np.ndarray:
     return np.frombuffer(data, np.uint8)
 
 
-def walk_chunk(buffer: np.ndarray, sink: RecordSink) -> None:
+def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False) -> None:
     """Walk the records of a decompressed chunk.
 
-    The record boundaries come from :func:`record_boundaries`, whatever the mix of record
+    The record boundaries come from :func:`record_boundaries` (``compiled``: the compiled
+    walk from the first record), whatever the mix of record
     sizes; schema and channel records are parsed by mcap and handed over first, then every
     message record in one vectorised batch. Records of other channels are handed over as
     offsets only: what the sink does not decode costs nothing more.
@@ -497,7 +501,7 @@ def walk_chunk(buffer: np.ndarray, sink: RecordSink) -> None:
         CorruptRecord: a record's length runs past the chunk's end (nothing is handed over).
 
     """
-    opcodes, starts, lengths = record_boundaries(buffer)
+    opcodes, starts, lengths = record_boundaries(buffer, compiled=compiled)
     for k in np.flatnonzero((opcodes == Opcode.SCHEMA) | (opcodes == Opcode.CHANNEL)).tolist():
         opcode, at = int(opcodes[k]), int(starts[k])
         parsed = _parse(opcode, buffer[at + RECORD_HEADER:at + RECORD_HEADER + int(lengths[k])].tobytes())
@@ -517,13 +521,14 @@ _CORRUPT = {
 }
 
 
-def record_boundaries(buffer: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def record_boundaries(buffer: np.ndarray, *, compiled: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Opcode, byte offset and length field of every record of a decompressed chunk ``(k,)`` each.
 
     A chunk of one topic is a few runs of equal-size message records, each found with one
-    vectorised check; when the runs are short (topics of other sizes interleaved), the rest
-    of the chunk is walked by :func:`inertia_study.io.codecs.record_walk.record_table`
-    (compiled; numba is imported only then).
+    vectorised check; when the runs are short (topics of other sizes interleaved), or with
+    ``compiled`` from the start (large files, where numba's start-up is paid back), the chunk
+    is walked by :func:`inertia_study.io.codecs.record_walk.record_table` (numba is imported
+    only then).
 
     Raises:
         CorruptRecord: a record that runs past the end, a message record shorter than its
@@ -532,7 +537,7 @@ def record_boundaries(buffer: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     """
     size, position = len(buffer), 0
     runs: list[tuple[int, int, int, int]] = []  # opcode, start, length, count
-    for _ in range(_NUMPY_RUNS):
+    for _ in range(0 if compiled else _NUMPY_RUNS):
         if position + RECORD_HEADER > size:
             break
         opcode = int(buffer[position])
