@@ -238,3 +238,43 @@ def test_a_robot_csv_in_degrees_is_refused_by_load_trajectory(tmp_path):
                                           qdd=np.degrees(trajectory.qdd)))
     with pytest.raises(TrajectoryError, match=r"demo-deg\.csv:\d+ \(column 'A\d'\): .*positions are radians"):
         load_trajectory(degrees, robot)
+
+
+def test_seeded_mutations_give_one_line_errors_or_a_trajectory(tmp_path):
+    """Byte flips, insertions, deletions, dropped and swapped lines, cuts (fixed seed): never another exception."""
+    t, q = smooth(samples=300)
+    qd = np.column_stack([np.cos(t), -2 * np.sin(2 * t)])
+    clean = ("# robot: x\nt,a,b,a.qd,b.qd\n" + "".join(",".join(repr(float(x)) for x in row) + "\n"
+                                                    for row in np.column_stack([t, q, qd]))).encode()
+    rng = np.random.default_rng(20261215)
+    path = tmp_path / "m.csv"
+    errors = 0
+    for trial in range(120):
+        data = bytearray(clean)
+        kind = trial % 6
+        at = int(rng.integers(0, len(data)))
+        if kind == 0:
+            data[at] ^= 1 << int(rng.integers(0, 8))
+        elif kind == 1:
+            data[at:at] = rng.bytes(int(rng.integers(1, 5)))
+        elif kind == 2:
+            del data[at:at + int(rng.integers(1, 20))]
+        elif kind in (3, 4):
+            lines = bytes(data).split(b"\n")
+            i, j = rng.integers(2, len(lines) - 1, 2)
+            if kind == 3:
+                del lines[i]
+            else:
+                lines[i], lines[j] = lines[j], lines[i]
+            data = bytearray(b"\n".join(lines))
+        else:
+            data = data[:at]
+        path.write_bytes(bytes(data))
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            try:
+                read_csv_trajectory(path, JOINTS)
+            except TrajectoryError as err:
+                assert "\n" not in str(err) and str(err).startswith(str(path))
+                errors += 1
+    assert 40 < errors < 120

@@ -81,8 +81,11 @@ def read_header(path: Path) -> Header:
                                           f"{HEADER_LINE_LIMIT} bytes before any header)")
                 text = decode_line(path, number, raw[len(BOM):] if number == 1 and raw.startswith(BOM) else raw)
                 position += len(raw)
+                if "\r" in text.rstrip("\r\n"):
+                    raise TrajectoryError(f"{where(path, number)}lines end in a bare carriage return (CR, classic Mac "
+                                          "text): save the file with LF or CRLF line ends")
                 if text.strip() and not text.lstrip().startswith("#"):
-                    return Header([c.strip() for c in next(csv.reader([text]))], number, position)
+                    return Header([c.strip() for c in split_row(path, number, text)], number, position)
     except OSError as err:
         raise TrajectoryError(f"{path}: cannot read: {err.strerror or err}") from err
     raise TrajectoryError(f"{path}: empty file (expected a header line starting with 't')")
@@ -97,6 +100,14 @@ def decode_line(path: Path, number: int, raw: bytes) -> str:
     except UnicodeDecodeError as err:
         raise TrajectoryError(f"{where(path, number)}not UTF-8 text: byte {raw[err.start]:#04x} at column "
                               f"{err.start + 1} (save the file as UTF-8)") from None
+
+
+def split_row(path: Path, number: int, text: str) -> list[str]:
+    """The cells of one line (``csv`` quoting rules); an error naming the line when it cannot be split."""
+    try:
+        return next(csv.reader([text]))
+    except csv.Error as err:
+        raise TrajectoryError(f"{where(path, number)}unreadable line: {err}") from None
 
 
 def check_columns(path: Path, header: Header, joint_names: tuple[str, ...]) -> None:
@@ -308,7 +319,7 @@ def first_bad_line(path: Path, header: Header, rows: Iterator[tuple[int, bytes]]
             continue
         if "#" in body or not body.strip():
             raise NeedsCleaning
-        row = next(csv.reader([body]))
+        row = split_row(path, number, body)
         if len(row) != len(columns):
             return f"{where(path, number)}expected {len(columns)} values, found {len(row)}"
         for name, cell in zip(columns, row):
