@@ -185,7 +185,8 @@ def scan(path: Path, topic: str | None) -> tuple[_Scanner, str | None]:
     if done.footer:
         return scanner, None
     if done.data_end:
-        return scanner, f"{path}: the summary section is cut short or corrupt (every message was read): {done.stopped}"
+        why = f": {done.stopped}" if done.stopped else ""
+        return scanner, f"{path}: the summary section is cut short or corrupt (every message was read){why}"
     if closed:
         raise TrajectoryError(f"{path}: corrupt MCAP file: {done.stopped}")
     lost = size - done.good
