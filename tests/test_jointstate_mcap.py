@@ -514,3 +514,26 @@ def test_a_recording_in_degrees_is_refused(tmp_path):
         else:
             with pytest.raises(TrajectoryError, match=r"joint 'A\d' is at .* far beyond a full turn .*positions are radians"):
                 load_trajectory(path, robot)
+
+
+def test_chunks_of_the_topic_alone_and_interleaved_keep_their_order(tmp_path):
+    """Big chunks of /joint_states alone (decoded in place) after small interleaved ones (batched): in order."""
+    t = np.arange(20000) * 0.001
+    q, qd = motion(t)
+    stamps = T0 + np.round(t * 1e9).astype(np.int64)
+    payloads = encode(stamps, JOINTS, q, qd)
+    path = tmp_path / "mixed-runs.mcap"
+    with path.open("wb") as handle:
+        writer = McapWriter(handle, chunk_size=1 << 20)
+        writer.start(profile="ros2")
+        schema = writer.register_schema("sensor_msgs/msg/JointState", "ros2msg", JOINT_STATE_MSGDEF.encode())
+        channel = writer.register_channel("/joint_states", "cdr", schema)
+        tf = writer.register_channel("/tf", "cdr", writer.register_schema("tf2_msgs/msg/TFMessage", "ros2msg", b""))
+        for k, stamp in enumerate(stamps.tolist()):
+            writer.add_message(channel, stamp, payloads[k].tobytes(), stamp)
+            if k < 3000 or k >= 17000:
+                writer.add_message(tf, stamp, bytes(17 + k % 5), stamp)
+        writer.finish()
+    tr = read(path)
+    np.testing.assert_array_equal(tr.q, q)
+    assert not any("out of time order" in note for note in tr.notes)

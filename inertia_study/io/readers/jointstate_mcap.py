@@ -71,9 +71,11 @@ class _Scanner:
         return topic.schema == JOINT_STATE and topic.encoding == "cdr"
 
     def messages(self, buffer: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> None:
-        """Copy the records of decoded topics out of ``buffer``; decode them once :data:`BATCH` are pending.
+        """Decode the records of the topics read; other channels are skipped on their channel id.
 
-        Records of other channels are skipped: only their channel id is read.
+        Many evenly spaced records (a topic alone) are decoded where they lie; others (a topic
+        interleaved with others) are copied out as rows and decoded once :data:`BATCH` are
+        pending, so that the per-call cost of decoding is spread over many chunks.
         """
         if not starts.size:
             return
@@ -83,7 +85,12 @@ class _Scanner:
             if topic is None or not self.decodes(topic):
                 continue
             pick = channel == cid
-            for length, rows in record_rows(buffer, starts[pick], lengths[pick]):
+            starts_, lengths_ = starts[pick], lengths[pick]
+            if len(starts_) >= BATCH // 16 and evenly_spaced(starts_, lengths_):
+                self.flush(topic)  # what is pending comes first
+                self._decode(topic, buffer, starts_, lengths_)  # a run of one topic: decoded where it lies
+                continue
+            for length, rows in record_rows(buffer, starts_, lengths_):
                 topic.pending.setdefault(length, []).append(rows)
                 topic.pending_count += len(rows)
             if topic.pending_count >= BATCH:
@@ -130,6 +137,11 @@ class _Scanner:
 
 
 BATCH = 1 << 16  # messages of a topic collected (as rows of record bytes) before they are decoded together
+
+
+def evenly_spaced(starts: np.ndarray, lengths: np.ndarray) -> bool:
+    """Whether the records have one size and follow each other at one step (strided views read them)."""
+    return bool(np.all(lengths == lengths[0]) and np.all(np.diff(starts) == starts[1] - starts[0]))
 
 
 def record_rows(buffer: np.ndarray, starts: np.ndarray, lengths: np.ndarray):
