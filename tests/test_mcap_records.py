@@ -220,3 +220,44 @@ def test_read_linear_hands_over_every_message_and_stops_where_a_file_is_cut(tmp_
     done = read_linear(io.BytesIO(data[8:len(data) // 2]), len(data) // 2, cut)
     assert not done.footer and 8 < done.good <= len(data) // 2
     assert cut.seen == expected[:len(cut.seen)] and 0 < len(cut.seen) < len(expected)
+
+
+@pytest.mark.parametrize("sizes", [(5,), (5, 9), (0, 3, 250, 17)])
+def test_record_boundaries_numpy_and_compiled_agree_with_mcap(sizes):
+    """The runs of equal sizes (numpy) and the compiled walk give the records mcap's own reader finds."""
+    from inertia_study.io.codecs.mcap_records import record_boundaries
+
+    stream = io.BytesIO()
+    writer = Writer(stream, chunk_size=1 << 30, compression=CompressionType.NONE)
+    writer.start()
+    schema = writer.register_schema("s", "x", b"")
+    channels = [writer.register_channel(f"/{k}", "cdr", schema) for k in range(len(sizes))]
+    for k in range(3000):
+        which = k % len(sizes)
+        wobble = k % 2 * (k % 7 == 0) if len(sizes) > 1 else 0
+        writer.add_message(channels[which], T0 + k, bytes(sizes[which] + wobble), T0 + k)
+    writer.finish()
+    chunk = next(r for r in StreamReader(io.BytesIO(stream.getvalue()), emit_chunks=True).records if isinstance(r, Chunk))
+    buffer = np.frombuffer(chunk.data, np.uint8)
+    expected, at = [], 0
+    while at < len(buffer):
+        opcode, length = struct.unpack_from("<BQ", buffer, at)
+        expected.append((opcode, at, length))
+        at += 9 + length
+    for compiled in (False, True):
+        opcodes, starts, lengths = record_boundaries(buffer, compiled=compiled)
+        assert list(zip(opcodes.tolist(), starts.tolist(), lengths.tolist())) == expected
+
+
+def test_a_corrupt_chunk_stops_the_walk_with_a_reason(tmp_path):
+    from inertia_study.io.codecs.mcap_records import CorruptRecord, record_boundaries
+
+    records = b"".join(struct.pack("<BQ", Opcode.MESSAGE, 22 + k) + bytes(22 + k) for k in range(40))
+    for compiled in (False, True):
+        with pytest.raises(CorruptRecord, match="past the end"):
+            record_boundaries(np.frombuffer(records[:-1], np.uint8), compiled=compiled)
+        short = records + struct.pack("<BQ", Opcode.MESSAGE, 3) + bytes(3)
+        with pytest.raises(CorruptRecord, match="shorter than its 22-byte header"):
+            record_boundaries(np.frombuffer(short, np.uint8), compiled=compiled)
+        with pytest.raises(CorruptRecord, match="fewer than 9 bytes left"):
+            record_boundaries(np.frombuffer(records + b"\x05\x00", np.uint8), compiled=compiled)
