@@ -76,7 +76,7 @@ def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
         with open_recordings(robot, trajectory, mcap=mcap, rrd=rrd, frame="paper", metadata=metadata,
                              attachments=recording_attachments(robot, None)) as sinks:
             stats = study_inertia(robot, trajectory, sinks=sinks)
-    stats.referred(robot.drives.gear_ratio, "paper")
+    stats.referred(robot.drives, "paper")
     wall = time.perf_counter() - start
     sizes = {p.name: p.stat().st_size for p in (mcap, rrd) if p is not None}
     return {"variant": variant, "samples": samples, "wall_s": wall,

@@ -31,13 +31,16 @@ def sinusoids(robot, *, rate: float = RATE, duration: float = DURATION, t0: floa
 
 
 def record(tmp_path: Path, name: str, *, mcap: bool = True, rrd: bool = False, frame: str = "motor",
-           metadata: dict | None = None, attachments=(), trajectory_of=sinusoids):
-    """Record ``name`` along its sinusoids; returns ``(robot, trajectory, mcap path, rrd path)``."""
+           metadata: dict | None = None, attachments=(), trajectory_of=sinusoids, layout: str = "lossless"):
+    """Record ``name`` along its sinusoids; returns ``(robot, trajectory, mcap path, rrd path)``.
+
+    ``layout`` is ``lossless`` (every series at every sample, the layout these tests pin) unless given.
+    """
     robot = load_robot(name)
     motion = trajectory_of(robot)
     paths = {"mcap": tmp_path / f"{name}.mcap" if mcap else None, "rrd": tmp_path / f"{name}.rrd" if rrd else None}
     with open_recordings(robot, motion, frame=frame, metadata=metadata or {"case": name},
-                         attachments=attachments, chunk_size=CHUNK, **paths) as sinks:
+                         attachments=attachments, chunk_size=CHUNK, layout=layout, **paths) as sinks:
         study_inertia(robot, motion, sinks=sinks, chunk_size=CHUNK)
     return robot, motion, paths["mcap"], paths["rrd"]
 

@@ -240,7 +240,7 @@ def test_a_motion_program_is_attached(tmp_path):
 
 def test_foxglove_layout_plots_every_row_of_every_frame():
     robot = load_robot("rl15")
-    layout = foxglove_layout(robot)
+    layout = foxglove_layout(robot, lossless=True)  # the JointState paths of the lossless layout
     tabs = layout["configById"][layout["layout"]]["tabs"]
     assert [tab["title"] for tab in tabs] == ["Overview", "Joints", "Matrix link", "Matrix paper", "Matrix motor"]
     plots = {key: config for key, config in layout["configById"].items() if key.startswith("Plot!")}

@@ -157,10 +157,14 @@ def test_blueprint_has_the_four_tabs(recorded):
     assert kind == TABS
     assert [items[tab][1] for tab in tabs] == list(TAB_NAMES) == ["Overview", "Matrix", "Joints", "Robot"]
     overview, matrix, joints, robot_tab = (views_below(items, tab) for tab in tabs)
-    assert [(v[0], v[2]) for v in overview] == [("TimeSeries", ENTITY_EFFECTIVE_INERTIA), ("TimeSeries", ENTITY_COUPLING)]
+    # issue 12: the effective inertia of small (wrist) axes in a panel of its own, then the largest couplings
+    assert [(v[0], v[2]) for v in overview[:-1]] == [("TimeSeries", ENTITY_EFFECTIVE_INERTIA)] * (len(overview) - 1)
+    assert len(overview) in (2, 3) and overview[-1][:1] == ("TimeSeries",) and overview[-1][2] == ENTITY_COUPLING
     rows = [f"{ENTITY_MATRIX.format(frame='paper')}/row_{i + 1}" for i in range(robot.n)]
+    # issue 12: the matrix heatmap and |k_ij| on a fixed 0..1 scale, each beside its colour scale
     assert [(v[0], v[2]) for v in matrix] == [("TimeSeries", row) for row in rows] + [
-        ("Tensor", f"{ENTITY_MATRIX.format(frame='paper')}/heatmap")]
+        ("Tensor", f"{ENTITY_MATRIX.format(frame='paper')}/heatmap"), ("Tensor", "/colour_scale/paper"),
+        ("Tensor", "/coupling_matrix"), ("Tensor", "/colour_scale/coupling")]
     assert [v[2] for v in joints] == [f"{ENTITY_JOINTS}/{name}" for name in ("q", "qd", "qdd")]
     assert [v[0] for v in robot_tab] == ["3D", "TimeSeries"] and robot_tab[0][2] == ENTITY_ROBOT
     assert "kg m^2" in overview[0][1]

@@ -60,6 +60,9 @@ def analyze(
     rrd: Annotated[Path | None, typer.Option(help="Record to a rerun .rrd with its dashboard (matrix of --frame).")] = None,
     spawn: Annotated[bool, typer.Option(help="Open the rerun viewer on the recording.")] = False,
     force: Annotated[bool, typer.Option(help="Overwrite existing recordings.")] = False,
+    lossless: Annotated[bool, typer.Option(
+        help="Record every series at every sample (about 6 GB per hour at 1 kHz); by default the link-frame "
+             "matrix is at every sample and the other series are min/max envelopes for display (docs/recordings.md).")] = False,
     topic: Topic = None,
     fix: Fix = None,
     time: Time = "auto",
@@ -84,7 +87,8 @@ def analyze(
         link_stats = study_inertia(robot, trajectory, method=method)
     else:
         link_stats = record_study(robot, trajectory, trajectory_file, drives, frame=frame, method=method, mcap=mcap,
-                                  rrd=rrd, force=force, command=command_line(ctx))
+                                  rrd=rrd, force=force, command=command_line(ctx),
+                                  layout="lossless" if lossless else "display")
         if spawn:
             from inertia_study.io.viewer import open_viewer
 
@@ -114,8 +118,12 @@ def command_line(ctx: typer.Context) -> str:
 
 
 def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: str, method: str,
-                 mcap: Path | None, rrd: Path | None, force: bool, command: str) -> ElementStats:
-    """The study with its recordings written by the study's sinks."""
+                 mcap: Path | None, rrd: Path | None, force: bool, command: str, layout: str = "display") -> ElementStats:
+    """The study with its recordings written by the study's sinks.
+
+    MCAP times start at the trajectory's own time base (a recording's first stamp), else at
+    the start of this run (``created_utc`` in the metadata, whole seconds).
+    """
     from inertia_study.io.writers.recordings import (
         check_recordings,
         open_recordings,
@@ -126,8 +134,14 @@ def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: s
     check_recordings(mcap=mcap, rrd=rrd, inputs=[path, drives, robot.source], force=force)
     metadata = run_metadata(robot, trajectory, trajectory_path=path, frame=frame, method=method,
                             frame_meanings=FRAME_MEANING, command_line=command)
+    origin = trajectory.start_time_ns
+    if origin is None:
+        from datetime import datetime
+
+        origin = int(datetime.fromisoformat(metadata["created_utc"]).timestamp()) * 1_000_000_000
     with open_recordings(robot, trajectory, mcap=mcap, rrd=rrd, frame=frame, metadata=metadata,
-                         attachments=recording_attachments(robot, path)) as sinks:
+                         attachments=recording_attachments(robot, path), layout=layout,
+                         time_origin_ns=origin) as sinks:
         return study_inertia(robot, trajectory, method=method, sinks=sinks)
 
 

@@ -295,6 +295,7 @@ def recording_trajectory(
     notes += assembly_notes
     del recording, times  # the decoded messages are no longer needed
     t = (t_ns - t_ns[0]) * 1e-9
+    first_ns = int(t_ns[0])
     del t_ns
     if start is not None or end is not None:
         keep = (t >= (start if start is not None else -np.inf)) & (t <= (end if end is not None else np.inf))
@@ -308,7 +309,7 @@ def recording_trajectory(
     if resample_period is not None:
         t, q, qd = resample(t, q, qd, resample_period)
         notes.append(f"resampled every {resample_period:g} s by linear interpolation ({len(t)} samples)")
-    return _with_derivatives(t, q, qd, joint_names, source, half_width, notes)
+    return replace(_with_derivatives(t, q, qd, joint_names, source, half_width, notes), start_time_ns=first_ns)
 
 
 def _with_derivatives(t, q, qd, joint_names, source, half_width, notes) -> Trajectory:

@@ -31,6 +31,8 @@ class Trajectory:
         source: where it came from (a path or a description), for reports.
         derivatives: how ``qd`` and ``qdd`` were obtained, said in the output.
         notes: what reading it found worth saying (ignored joints, dropped duplicates, gaps).
+        start_time_ns: the absolute time of ``t = 0`` [ns since the epoch] when the source has
+            one (a recording's first stamp), else ``None``.
 
     """
 
@@ -42,6 +44,7 @@ class Trajectory:
     source: str = ""
     derivatives: str = "given"
     notes: tuple[str, ...] = ()
+    start_time_ns: int | None = None
 
     @property
     def samples(self) -> int:

@@ -171,19 +171,25 @@ class BulkMcapWriter:
             ))
         self._submit(job)
 
-    def add_chunk(self, parts: Sequence[np.ndarray], log_times: np.ndarray, offsets: dict[int, np.ndarray]) -> Future:
+    def add_chunk(self, parts: Sequence[np.ndarray], log_times: np.ndarray | dict[int, np.ndarray],
+                  offsets: dict[int, np.ndarray]) -> Future:
         """Queue one chunk: compress, write it with its message indexes, flush.
 
         Args:
             parts: contiguous ``uint8`` buffers whose concatenation is the chunk's Message
                 records; they must not change until the returned future is done.
-            log_times: ``log_time`` of each sample's messages ``(k,)`` [ns], non-decreasing.
+            log_times: ``log_time`` of each sample's messages ``(k,)`` [ns], non-decreasing;
+                or per channel id, when channels have different numbers of messages.
             offsets: for every channel id, the byte offset in the records of each of its
                 messages ``(k,)``; message s of every channel has ``log_times[s]``.
 
         """
         stats = self._statistics
-        start, end = int(log_times[0]), int(log_times[-1])
+        if isinstance(log_times, dict):
+            runs = [times for times in log_times.values() if len(times)]
+            start, end = min(int(times[0]) for times in runs), max(int(times[-1]) for times in runs)
+        else:
+            start, end = int(log_times[0]), int(log_times[-1])
         if stats.message_count == 0:
             stats.message_start_time = start
         stats.message_start_time = min(stats.message_start_time, start)

@@ -51,6 +51,7 @@ from mcap.writer import MCAP0_MAGIC
 
 from inertia_study.errors import InertiaStudyError, TrajectoryError
 from inertia_study.io.codecs.jointstate_cdr import JointStateLayout, gather
+from inertia_study.io.codecs.multiarray_cdr import MultiArrayLayout
 
 TESTED_MCAP = (1, 6)  # the mcap release whose record encoding tests/test_mcap_records.py checks
 MAGIC = MCAP0_MAGIC
@@ -128,18 +129,19 @@ class SampleRecords:
         return self.dtype.itemsize
 
 
-def layout_fields(layout: JointStateLayout, at: int) -> dict[str, tuple]:
+def layout_fields(layout: JointStateLayout | MultiArrayLayout, at: int) -> dict[str, tuple]:
     """Numpy fields of one Message record starting at byte ``at``: header, stamp, arrays."""
     fields: dict[str, tuple] = dict(message_header_dtype(at))
     payload = at + MESSAGE_HEADER
-    fields["sec"] = ("<i4", payload + layout.sec)
-    fields["nanosec"] = ("<u4", payload + layout.nanosec)
+    if layout.sec is not None and layout.nanosec is not None:  # a message with a header stamp
+        fields["sec"] = ("<i4", payload + layout.sec)
+        fields["nanosec"] = ("<u4", payload + layout.nanosec)
     for name, where in layout.arrays.items():
         fields[name] = (("<f8", (layout.lengths[name],)), payload + where)
     return fields
 
 
-def sample_records(layouts: Sequence[JointStateLayout], channel_ids: Sequence[int]) -> SampleRecords:
+def sample_records(layouts: Sequence[JointStateLayout | MultiArrayLayout], channel_ids: Sequence[int]) -> SampleRecords:
     """The records of one sample: a message of ``layouts[k]`` on channel ``channel_ids[k]`` each."""
     names, formats, offsets, starts = [], [], [], []
     at = 0
@@ -195,11 +197,13 @@ def chunk_header(compressed_size: int, *, compression: str, start: int, end: int
     return head + name + struct.pack("<Q", compressed_size)
 
 
-def message_index_records(log_times: np.ndarray, offsets: dict[int, np.ndarray], position: int) -> tuple[bytes, dict[int, int]]:
+def message_index_records(log_times: np.ndarray | dict[int, np.ndarray], offsets: dict[int, np.ndarray],
+                          position: int) -> tuple[bytes, dict[int, int]]:
     """The MessageIndex records of a chunk written at file offset ``position``.
 
     Args:
-        log_times: ``log_time`` of each indexed message ``(k,)`` [ns], shared by the channels.
+        log_times: ``log_time`` of each indexed message ``(k,)`` [ns], shared by the channels,
+            or per channel id (channels with different numbers of messages).
         offsets: per channel id, the byte offset of each of its messages in the chunk's records ``(k,)``.
         position: where the records start in the file.
 
@@ -209,9 +213,10 @@ def message_index_records(log_times: np.ndarray, offsets: dict[int, np.ndarray],
     """
     parts: list[bytes] = []
     where: dict[int, int] = {}
-    pairs = np.empty((len(log_times), 2), dtype="<u8")
-    pairs[:, 0] = log_times
     for channel_id, at in offsets.items():
+        times = log_times[channel_id] if isinstance(log_times, dict) else log_times
+        pairs = np.empty((len(times), 2), dtype="<u8")
+        pairs[:, 0] = times
         where[channel_id] = position + sum(len(p) for p in parts)
         pairs[:, 1] = at
         parts.append(struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + pairs.nbytes, channel_id, pairs.nbytes)

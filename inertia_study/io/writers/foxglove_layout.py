@@ -1,9 +1,13 @@
 """A Foxglove layout for the MCAP recording: import it and the dashboard is there.
 
-Tabs Overview (effective inertia, couplings), Joints (q, qd, qdd), and one tab per frame
-with one Plot panel per matrix row. Plot paths index the JointState ``position`` arrays of
-:mod:`inertia_study.io.writers.recording_mcap` (``/inertia/motor.position[3]``); each series is
-labelled with its name and unit. Written beside the MCAP file as ``<stem>.layout.json``.
+Tabs Overview (effective inertia per axis in a grid, each panel with its own y axis; the
+couplings), Joints (q, qd, qdd), and one tab per frame with one Plot panel per matrix row in
+a grid of :data:`GRID_COLUMNS` columns. Plot paths index the ``data`` arrays of the display
+layout (``/inertia/motor.data[3]``) or the JointState ``position`` arrays of the lossless one
+(``/inertia/motor.position[3]``); each series is labelled with its name and unit, each
+panel's title ends with the unit of its y axis. Written beside the MCAP file as
+``<stem>.layout.json``; the mosaic follows Foxglove's layout format (nodes split ``row`` or
+``column``, tested in tests/test_foxglove_layout.py).
 """
 
 from __future__ import annotations
@@ -19,12 +23,17 @@ from inertia_study.io.writers.recording_topics import (
     TOPIC_INERTIA,
     TOPIC_JOINT_ACCELERATIONS,
     TOPIC_JOINT_STATES,
+    TOPIC_JOINTS,
+    display_topics,
     recording_topics,
 )
 from inertia_study.model.drives import FRAMES
 from inertia_study.model.robot import Robot
 
 LAYOUT_SUFFIX = ".layout.json"
+PAIR_COLORS = ["#f3c300", "#875692", "#f38400", "#a1caf1", "#be0032", "#c2b280", "#848482", "#008856", "#e68fac",
+               "#0067a5", "#f99379", "#604e97", "#f6a600", "#b3446c", "#dcd300", "#882d17", "#8db600", "#654522",
+               "#e25822", "#2b3d26"]  # the couplings: Kelly's colours of maximum contrast, as in the rerun dashboard
 COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"]
 
 
@@ -33,19 +42,32 @@ def layout_path(mcap: Path) -> Path:
     return Path(mcap).with_suffix(LAYOUT_SUFFIX)
 
 
-def plot(title: str, series: list[tuple[str, str, str]]) -> dict:
-    """A Plot panel config: ``series`` are ``(message path, label, colour)``."""
+PLOT_FIELDS = {  # Foxglove's Plot panel configuration keys (foxglove.layouts.PlotConfig), the ones written here
+    "paths", "foxglovePanelTitle", "showLegend", "legendDisplay", "showXAxisLabels", "showYAxisLabels",
+    "isSynced", "xAxisVal", "sidebarDimension", "showPlotValuesInLegend",
+}
+GRID_COLUMNS = 2
+
+
+def plot(title: str, series: list[tuple[str, str, str]], unit: str) -> dict:
+    """A Plot panel config: ``series`` are ``(message path, label, colour)``; ``unit`` ends the title.
+
+    Foxglove's Plot panel has no y-axis title, so the unit of the y axis is in the panel's
+    title (``... [kg m^2]``) and in every series label. The legend sits above the plot, so
+    that a panel in a grid keeps its width for the curves.
+    """
     return {
-        "title": title,
-        "foxglovePanelTitle": title,
+        "foxglovePanelTitle": f"{title} [{unit}]",
         "paths": [{"value": path, "label": label, "color": color, "enabled": True, "timestampMethod": "receiveTime"}
                   for path, label, color in series],
         "showLegend": True,
-        "legendDisplay": "left",
+        "legendDisplay": "top",
+        "showPlotValuesInLegend": False,
         "showXAxisLabels": True,
         "showYAxisLabels": True,
         "isSynced": True,
         "xAxisVal": "timestamp",
+        "sidebarDimension": 240,
     }
 
 
@@ -58,40 +80,59 @@ def stack(panels: list, direction: str = "column"):
             "direction": direction, "splitPercentage": 100 * half / len(panels)}
 
 
-def foxglove_layout(robot: Robot) -> dict:
-    """The layout document for a recording of ``robot``."""
-    units = {topic.topic: topic.units for topic in recording_topics(robot)}
+def grid(panels: list, columns: int = GRID_COLUMNS):
+    """A mosaic of rows of ``columns`` panels side by side (``row`` splits), the rows stacked (``column`` splits)."""
+    rows = [stack(panels[k:k + columns], "row") for k in range(0, len(panels), columns)]
+    return stack(rows, "column")
+
+
+def common_unit(units: list[str]) -> str:
+    """The unit of a panel's y axis: the one unit of its series, or the distinct ones joined by ``or``."""
+    return " or ".join(sorted(set(units), key=units.index))
+
+
+def foxglove_layout(robot: Robot, *, lossless: bool = False) -> dict:
+    """The layout document for a recording of ``robot`` (``lossless``: the JointState layout; else ``display``)."""
+    if lossless:
+        units = {topic.topic: topic.units for topic in recording_topics(robot)}
+        joint_paths = {"q": (TOPIC_JOINT_STATES, "position"), "qd": (TOPIC_JOINT_STATES, "velocity"),
+                       "qdd": (TOPIC_JOINT_ACCELERATIONS, "position")}
+        field = "position"
+    else:
+        units = {topic.topic: {"data": topic.units} for topic in display_topics(robot)}
+        joint_paths = {name: (TOPIC_JOINTS.format(name=name), "data") for name in ("q", "qd", "qdd")}
+        field = "data"
     configs: dict[str, dict] = {}
     joints = list(robot.joint_names)
 
-    def panel(key: str, title: str, series: list[tuple[str, str, str]]) -> str:
-        configs[f"Plot!{key}"] = plot(title, series)
+    def panel(key: str, title: str, series: list[tuple[str, str, str]], unit: str) -> str:
+        configs[f"Plot!{key}"] = plot(title, series, unit)
         return f"Plot!{key}"
 
-    def by_axis(topic: str, field: str) -> list[tuple[str, str, str]]:
-        return [(f"{topic}.{field}[{k}]", f"{name} [{units[topic][field][k]}]", COLORS[k % len(COLORS)])
-                for k, name in enumerate(joints)]
+    def by_axis(topic: str, field: str, axes=None) -> list[tuple[str, str, str]]:
+        return [(f"{topic}.{field}[{k}]", f"{joints[k]} [{units[topic][field][k]}]", COLORS[k % len(COLORS)])
+                for k in (range(robot.n) if axes is None else axes)]
 
     pairs = element_names(*coupling_pairs(robot.n), prefix="k")
-    overview = [
-        panel("effective", "Effective inertia per axis, motor side", by_axis(TOPIC_EFFECTIVE_INERTIA, "position")),
-        panel("coupling", "Couplings k_ij = h_ij / sqrt(h_ii h_jj) [-]",
-              [(f"{TOPIC_COUPLING}.position[{k}]", name, COLORS[k % len(COLORS)]) for k, name in enumerate(pairs)]),
-    ]
-    joint_panels = [
-        panel("q", "q", by_axis(TOPIC_JOINT_STATES, "position")),
-        panel("qd", "qd", by_axis(TOPIC_JOINT_STATES, "velocity")),
-        panel("qdd", "qdd", by_axis(TOPIC_JOINT_ACCELERATIONS, "position")),
-    ]
-    tabs = [{"title": "Overview", "layout": stack(overview)}, {"title": "Joints", "layout": stack(joint_panels)}]
+    effective_units = units[TOPIC_EFFECTIVE_INERTIA][field]
+    effective = [panel(f"effective-{k + 1}", f"Effective inertia, axis {k + 1} ({joints[k]}), motor side",
+                       by_axis(TOPIC_EFFECTIVE_INERTIA, field, [k]), effective_units[k]) for k in range(robot.n)]
+    coupling_panel = panel("coupling", "Couplings k_ij = h_ij / sqrt(h_ii h_jj)",
+                           [(f"{TOPIC_COUPLING}.{field}[{k}]", name, PAIR_COLORS[k % len(PAIR_COLORS)])
+                            for k, name in enumerate(pairs)], "-")
+    overview = {"first": grid(effective), "second": coupling_panel, "direction": "column", "splitPercentage": 60}
+    joint_panels = []
+    for name, (topic, array) in joint_paths.items():
+        joint_panels.append(panel(name, name, by_axis(topic, array), common_unit(units[topic][array])))
+    tabs = [{"title": "Overview", "layout": overview}, {"title": "Joints", "layout": stack(joint_panels)}]
     for frame in FRAMES:
-        tabs.append({"title": f"Matrix {frame}", "layout": stack(matrix_rows(robot, frame, units, panel), "row")})
+        tabs.append({"title": f"Matrix {frame}", "layout": grid(matrix_rows(robot, frame, units, panel, field))})
     configs["Tab!inertia"] = {"activeTabIdx": 0, "tabs": tabs}
     return {"configById": configs, "globalVariables": {}, "userNodes": {}, "playbackConfig": {"speed": 1},
             "layout": "Tab!inertia"}
 
 
-def matrix_rows(robot: Robot, frame: str, units: dict, panel) -> list[str]:
+def matrix_rows(robot: Robot, frame: str, units: dict, panel, field: str = "position") -> list[str]:
     """One Plot per row i of ``frame``: ``h_i_j`` for every j (symmetric frames store j >= i)."""
     topic = TOPIC_INERTIA.format(frame=frame)
     rows, cols = frame_elements(robot.n, frame)
@@ -99,22 +140,24 @@ def matrix_rows(robot: Robot, frame: str, units: dict, panel) -> list[str]:
     panels = []
     for i in range(robot.n):
         series = []
+        row_units = []
         for j in range(robot.n):
             k = where.get((i, j), where.get((j, i)))
-            series.append((f"{topic}.position[{k}]", f"h_{i + 1}_{j + 1} [{units[topic]['position'][k]}]",
+            series.append((f"{topic}.{field}[{k}]", f"h_{i + 1}_{j + 1} [{units[topic][field][k]}]",
                            COLORS[j % len(COLORS)]))
-        panels.append(panel(f"{frame}-row-{i + 1}", f"{frame} row {i + 1}", series))
+            row_units.append(units[topic][field][k])
+        panels.append(panel(f"{frame}-row-{i + 1}", f"{frame} row {i + 1}", series, common_unit(row_units)))
     return panels
 
 
 class LayoutFile:
     """The layout of ``robot`` written to a partial file; :meth:`commit` names it ``path``."""
 
-    def __init__(self, path: Path, robot: Robot) -> None:
+    def __init__(self, path: Path, robot: Robot, *, lossless: bool = False) -> None:
         self.path = Path(path)
         self._output = AtomicOutput(self.path)
         try:
-            self._output.stream.write(json.dumps(foxglove_layout(robot), indent=1).encode())
+            self._output.stream.write(json.dumps(foxglove_layout(robot, lossless=lossless), indent=1).encode())
             self._output.stream.flush()
         except OSError as err:
             self._output.abort()

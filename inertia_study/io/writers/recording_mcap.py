@@ -10,7 +10,9 @@ complete (:class:`~inertia_study.io.writers.outputs.AtomicOutput`).
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +23,13 @@ from inertia_study.io.codecs.jointstate_cdr import JOINT_STATE, JOINT_STATE_DEFI
 from inertia_study.io.codecs.mcap_bulk import ZSTD_LEVEL, BulkMcapWriter
 from inertia_study.io.codecs.mcap_records import METADATA_NAME, filled, first_record, sample_records
 from inertia_study.io.writers.outputs import AtomicOutput, write_error
-from inertia_study.io.writers.recording_topics import recording_topics
+from inertia_study.io.writers.recording_topics import (
+    TOPIC_COUPLING,
+    TOPIC_EFFECTIVE_INERTIA,
+    TOPIC_INERTIA,
+    TOPIC_JOINTS,
+    recording_topics,
+)
 from inertia_study.model.drives import FRAMES, Frame
 from inertia_study.model.robot import Robot
 from inertia_study.trajectory.trajectory import Trajectory
@@ -31,6 +39,7 @@ PROFILE = "ros2"
 CHUNK_SECONDS = 1.0  # trajectory time per MCAP chunk, at most
 CHUNK_BYTES = 8 << 20  # uncompressed bytes per MCAP chunk, at most
 NS = 1_000_000_000
+DISPLAY_ZSTD_LEVEL = 3  # the display layout is 20x smaller: a better ratio costs little time
 
 
 def flat_elements(robot: Robot) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
@@ -52,6 +61,13 @@ def flat_elements(robot: Robot) -> dict[str, tuple[np.ndarray, np.ndarray | None
 def time_ns(t: np.ndarray, offset: float) -> np.ndarray:
     """Sample times [s] as integer nanoseconds after adding ``offset`` [s]."""
     return np.rint((t + offset) * NS).astype(np.int64)
+
+
+def time_metadata(origin_ns: int, offset: float) -> dict[str, str]:
+    """The metadata keys of the time base: log_time = origin + round((t + offset) * 1e9) ns."""
+    utc = datetime.fromtimestamp(origin_ns // NS, UTC).isoformat() if origin_ns else "1970-01-01T00:00:00+00:00 (none given)"
+    return {"time_origin_ns": str(origin_ns), "time_origin_utc": utc, "time_offset_s": repr(offset),
+            "time": "log_time = publish_time (= header stamp) = time_origin_ns + round((t + time_offset_s) * 1e9) ns"}
 
 
 def chunk_bounds(t: np.ndarray, t0: float, max_samples: int) -> list[tuple[int, int]]:
@@ -81,12 +97,13 @@ class McapRecording:
 
     def __init__(self, path: Path, robot: Robot, trajectory: Trajectory, *, metadata: dict[str, str],
                  attachments: Sequence[tuple[str, str, bytes]] = (), chunk_size: int = 16384,
-                 level: int = ZSTD_LEVEL) -> None:
+                 level: int = ZSTD_LEVEL, time_origin_ns: int = 0) -> None:
         self.path = Path(path)
         self.robot = robot
         self.trajectory = trajectory
         self.topics = recording_topics(robot)
-        self.time_offset = max(0.0, -float(trajectory.t[0]))
+        self.time_origin_ns = int(time_origin_ns)
+        self.time_offset = max(0.0, -(float(trajectory.t[0]) + self.time_origin_ns / NS))
         self._flat = flat_elements(robot)
         self._last_ns = -1
         self._output = AtomicOutput(self.path)
@@ -96,7 +113,10 @@ class McapRecording:
             self._output.abort()
             raise
         try:
-            self._channels = self._start({**metadata, "time_offset_s": repr(self.time_offset)}, attachments)
+            self._channels = self._start({**metadata, **time_metadata(self.time_origin_ns, self.time_offset),
+                                          "recording_layout": "lossless", "full_rate_topics": json.dumps(
+                                              [topic.topic for topic in self.topics]), "decimated_topics": "[]"},
+                                         attachments)
         except OSError as err:
             self.abort()
             raise write_error(self.path, err) from err
@@ -142,7 +162,7 @@ class McapRecording:
             raise write_error(self.path, err) from err
 
     def _times(self, samples: slice) -> np.ndarray:
-        ns = time_ns(self.trajectory.t[samples], self.time_offset)
+        ns = time_ns(self.trajectory.t[samples], self.time_offset) + self.time_origin_ns
         if ns[0] <= self._last_ns or np.any(np.diff(ns) <= 0):
             raise OutputError(f"{self.path}: sample times closer than 1 ns cannot be recorded")
         self._last_ns = int(ns[-1])
@@ -184,6 +204,195 @@ class McapRecording:
     def finish(self) -> None:
         """Write the summary and footer (the file keeps its partial name until :meth:`commit`)."""
         try:
+            self._writer.finish()
+        except OSError as err:
+            raise write_error(self.path, err) from err
+        self._output.flush()
+
+    def commit(self) -> None:
+        """Give the finished file its final name."""
+        self._output.commit()
+
+    def abort(self) -> None:
+        """Stop and remove the partial file."""
+        self._writer.close()
+        self._output.abort()
+
+
+class DisplayMcapRecording:
+    """A study sink writing the ``display`` layout (call it with ``(samples, H)``).
+
+    ``/inertia/link`` at every sample (float64: lossless for every frame, each being
+    ``H * frame_scale``), every other topic as the min/max envelope points of
+    :class:`~inertia_study.io.writers.recording_series.RecordedSeries`; every topic a
+    ``std_msgs/msg/Float64MultiArray``. In each MCAP chunk (at most :data:`CHUNK_SECONDS` of
+    trajectory) the full-rate messages come first, then the envelope points completed
+    with them; every channel's messages are in time order and indexed.
+
+    Args:
+        path: the final file name; written as a partial file until :meth:`commit`.
+        robot: the robot.
+        trajectory: the trajectory the sinks are called along.
+        series: the envelopes shared with the rerun writer.
+        metadata: the run's metadata record (values ``str``).
+        attachments: ``(name, media_type, bytes)`` to attach.
+        chunk_size: the largest chunk the study passes.
+        level: zstd level.
+        time_origin_ns: the time of ``t = 0`` [ns since the epoch]; log times are
+            ``time_origin_ns + round(t * 1e9)``.
+
+    """
+
+    def __init__(self, path: Path, robot: Robot, trajectory: Trajectory, *, series, metadata: dict[str, str],
+                 attachments: Sequence[tuple[str, str, bytes]] = (), chunk_size: int = 16384,
+                 level: int = DISPLAY_ZSTD_LEVEL, time_origin_ns: int = 0) -> None:
+        from inertia_study.io.writers.recording_topics import display_topics
+
+        self.path = Path(path)
+        self.robot = robot
+        self.trajectory = trajectory
+        self.series = series
+        self.topics = display_topics(robot)
+        self.full = [topic for topic in self.topics if topic.full_rate]
+        self.shown = [topic for topic in self.topics if not topic.full_rate]
+        self.time_origin_ns = int(time_origin_ns)
+        self.time_offset = max(0.0, -(float(trajectory.t[0]) + self.time_origin_ns / NS))
+        self._last_ns = -1
+        self._points_written = 0
+        self._output = AtomicOutput(self.path)
+        try:
+            self._writer = BulkMcapWriter(self._output.stream, level=level)
+        except BaseException:
+            self._output.abort()
+            raise
+        layout = {**time_metadata(self.time_origin_ns, self.time_offset), **self.layout_metadata()}
+        try:
+            channels = self._start({**metadata, **layout}, attachments)
+        except OSError as err:
+            self.abort()
+            raise write_error(self.path, err) from err
+        except BaseException:
+            self.abort()
+            raise
+        self._full_channels, self._shown_channels = channels[: len(self.full)], channels[len(self.full):]
+        self._full_records = sample_records([topic.layout for topic in self.full], self._full_channels)
+        self._shown_records = sample_records([topic.layout for topic in self.shown], self._shown_channels)
+        capacity = min(chunk_size, trajectory.samples)
+        self._buffers = [(filled(self._full_records, capacity), filled(self._shown_records, capacity + 2))
+                         for _ in range(2)]
+        self._futures: list[list] = [[], []]
+        self._turn = 0
+        self._max_samples = max(1, CHUNK_BYTES // self._full_records.size)
+        self._link = flat_elements(robot)["link"][0]
+        self._frames = {frame: frame_elements(robot.n, frame) for frame in FRAMES}
+
+    def layout_metadata(self) -> dict[str, str]:
+        """What is stored at which rate, and how to get every frame back at full rate."""
+        return {
+            "recording_layout": "display",
+            "full_rate_topics": json.dumps([topic.topic for topic in self.full]),
+            "decimated_topics": json.dumps([topic.topic for topic in self.shown]),
+            "display_bucket_s": repr(self.series.bucket),
+            "dropped": ("every sample of the decimated topics: each keeps, per bucket of display_bucket_s, its "
+                        "minimum and maximum (at the times of the bucket's first and last sample, in the order "
+                        "they occur); every frame at full rate is /inertia/link times frame_scale; "
+                        "record with --lossless for every topic at every sample"),
+            "frame_scale": json.dumps({frame: self.robot.drives.scale(frame).tolist() for frame in FRAMES}),
+        }
+
+    def _start(self, metadata: dict[str, str], attachments: Sequence[tuple[str, str, bytes]]) -> list[int]:
+        from inertia_study.io.codecs.multiarray_cdr import FLOAT64_MULTIARRAY, FLOAT64_MULTIARRAY_DEFINITION
+
+        writer = self._writer
+        writer.start(profile=PROFILE, library=f"inertia-study {__version__}")
+        schema = writer.register_schema(FLOAT64_MULTIARRAY, "ros2msg", FLOAT64_MULTIARRAY_DEFINITION.encode())
+        channels = [writer.register_channel(topic.topic, "cdr", schema, topic.channel_metadata()) for topic in self.topics]
+        writer.add_metadata(METADATA_NAME, {str(k): str(v) for k, v in metadata.items()})
+        for name, media_type, data in attachments:
+            writer.add_attachment(name, media_type, data)
+        return channels
+
+    def shown_values(self, points) -> list[np.ndarray]:
+        """The envelope values of every decimated topic, in topic order ``(p, m)``."""
+        series, n = self.series, self.robot.n
+        by_topic = {TOPIC_INERTIA.format(frame=frame): series.frame(points, frame, *self._frames[frame])
+                    for frame in FRAMES}
+        for order, name in enumerate(("q", "qd", "qdd")):
+            by_topic[TOPIC_JOINTS.format(name=name)] = points.joints[:, order * n:(order + 1) * n]
+        by_topic[TOPIC_EFFECTIVE_INERTIA] = series.effective(points)
+        by_topic[TOPIC_COUPLING] = points.coupling
+        return [by_topic[topic.topic] for topic in self.shown]
+
+    def __call__(self, samples: slice, H: np.ndarray) -> None:
+        """Encode and queue the chunk ``samples`` with its link-frame matrices ``H`` ``(k, n, n)``."""
+        try:
+            self._write(samples, H, self.series.points(samples, H))
+        except OSError as err:
+            raise write_error(self.path, err) from err
+
+    def _times(self, t: np.ndarray) -> np.ndarray:
+        return time_ns(t, self.time_offset) + self.time_origin_ns
+
+    def _write(self, samples: slice, H: np.ndarray | None, points) -> None:
+        for future in self._futures[self._turn]:
+            future.result()  # the buffers' earlier chunks are written: they can be refilled
+        self._futures[self._turn] = []
+        full, shown = self._buffers[self._turn]
+        point_ns = self._times(points.t)
+        if len(points):
+            columns = {"log_time": point_ns, "publish_time": point_ns}
+            sequence = self._points_written + np.arange(len(points))
+            for number, values in enumerate(self.shown_values(points)):
+                for name, column in columns.items():
+                    shown[f"{number}.{name}"][: len(points)] = column
+                shown[f"{number}.sequence"][: len(points)] = sequence & 0xFFFFFFFF
+                shown[f"{number}.data"][: len(points)] = values
+            self._points_written += len(points)
+        if H is None:  # the last bucket alone
+            if len(points):
+                self._futures[self._turn].append(self._queue_chunk(full[:0], np.zeros(0, np.int64), shown[: len(points)], point_ns))
+            self._turn = 1 - self._turn
+            return
+        ns = self._times(self.trajectory.t[samples])
+        if ns[0] <= self._last_ns or np.any(np.diff(ns) <= 0):
+            raise OutputError(f"{self.path}: sample times closer than 1 ns cannot be recorded")
+        self._last_ns = int(ns[-1])
+        flat = H.reshape(len(H), -1)[:, self._link]
+        t = self.trajectory.t[samples]
+        bounds = chunk_bounds(t, float(self.trajectory.t[0]), self._max_samples)
+        ends = np.searchsorted(point_ns, [ns[b - 1] for _, b in bounds], side="right")
+        ends[-1] = len(points)  # points of buckets begun before this chunk go with its first window
+        done = 0
+        for (a, b), end in zip(bounds, ends, strict=True):
+            rows = full[a:b]
+            rows["0.log_time"] = ns[a:b]
+            rows["0.publish_time"] = ns[a:b]
+            rows["0.sequence"] = np.arange(samples.start + a, samples.start + b) & 0xFFFFFFFF
+            rows["0.data"] = flat[a:b]
+            self._futures[self._turn].append(self._queue_chunk(rows, ns[a:b], shown[done:end], point_ns[done:end]))
+            done = max(done, int(end))
+        self._turn = 1 - self._turn
+
+    def _queue_chunk(self, rows: np.ndarray, ns: np.ndarray, shown: np.ndarray, shown_ns: np.ndarray):
+        """Queue one MCAP chunk: the full-rate records, then the envelope points."""
+        offsets, times = {}, {}
+        size = self._full_records.size
+        for channel, start in zip(self._full_channels, self._full_records.starts, strict=True):
+            if len(rows):
+                offsets[channel] = np.arange(len(rows), dtype=np.int64) * size + start
+                times[channel] = ns
+        base = len(rows) * size
+        for channel, start in zip(self._shown_channels, self._shown_records.starts, strict=True):
+            if len(shown):
+                offsets[channel] = base + np.arange(len(shown), dtype=np.int64) * self._shown_records.size + start
+                times[channel] = shown_ns
+        parts = [part.view(np.uint8) for part in (rows, shown) if len(part)]
+        return self._writer.add_chunk(parts, times, offsets)
+
+    def finish(self) -> None:
+        """Write the last bucket, the summary and the footer (the file keeps its partial name until :meth:`commit`)."""
+        try:
+            self._write(slice(self.trajectory.samples, self.trajectory.samples), None, self.series.finish())
             self._writer.finish()
         except OSError as err:
             raise write_error(self.path, err) from err

@@ -30,8 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-from inertia_study.analysis.elements import coupling, coupling_pairs, element_names
+from inertia_study.analysis.elements import coupling, coupling_matrix, coupling_pairs, element_names
 from inertia_study.io.writers.outputs import AtomicOutput, write_error
+from inertia_study.io.writers.recording_series import DISPLAY_RATE, RecordedSeries
 from inertia_study.io.writers.rerun_robot import ENTITY_ROBOT, eye_controls, robot_drawing
 from inertia_study.model.drives import Frame
 from inertia_study.model.robot import Robot
@@ -46,8 +47,18 @@ ENTITY_EFFECTIVE_INERTIA = "/effective_inertia"
 ENTITY_MATRIX = "/matrix/{frame}"
 ENTITY_COUPLING = "/coupling"
 TAB_NAMES = ("Overview", "Matrix", "Joints", "Robot")
-DISPLAY_RATE = 50.0  # [Hz] heatmap and 3D robot, at most
+ENTITY_COUPLING_PAIR = "/coupling/{pair}"
+ENTITY_COUPLING_MATRIX = "/coupling_matrix"
+ENTITY_COLOUR_SCALE = "/colour_scale/{name}"
 LARGEST_COUPLINGS = 4
+SMALL_AXIS = 0.05  # an axis whose largest effective inertia is below this share of the largest axis' is drawn apart
+# couplings: colours of maximum contrast (Kelly's, without white and black), cycled
+PAIR_COLORS = np.array([
+    [243, 195, 0], [135, 86, 146], [243, 132, 0], [161, 202, 241], [190, 0, 50], [194, 178, 128], [132, 132, 130],
+    [0, 136, 86], [230, 143, 172], [0, 103, 165], [249, 147, 121], [96, 78, 151], [246, 166, 0], [179, 68, 108],
+    [220, 211, 0], [136, 45, 23], [141, 182, 0], [101, 69, 34], [226, 88, 34], [43, 61, 38],
+], dtype=np.uint8)
+SCALE_STEPS = 64  # rows of a colour-scale bar
 # one colour per axis (Tableau 10), cycled beyond ten axes
 AXIS_COLORS = np.array([
     [31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189],
@@ -107,13 +118,18 @@ class RrdRecording:
     """
 
     def __init__(self, path: Path, robot: Robot, trajectory: Trajectory, *, frames: Sequence[str] = ("motor",),
-                 properties: dict[str, str] | None = None) -> None:
+                 properties: dict[str, str] | None = None, series: RecordedSeries | None = None,
+                 lossless: bool = True) -> None:
         import rerun as rr
 
         self.path = Path(path)
         self.robot = robot
         self.trajectory = trajectory
         self.frames = tuple(frames)
+        self.lossless = lossless
+        self.series = series or RecordedSeries(robot, trajectory)
+        self._effective_max = np.zeros(robot.n)
+        self._heat_range = {frame: [np.inf, -np.inf] for frame in self.frames}
         self.colors = axis_colors(robot.n)
         self._scales = {frame: robot.drives.scale(frame) for frame in self.frames}
         self._motor = robot.drives.scale(Frame.MOTOR)
@@ -156,7 +172,15 @@ class RrdRecording:
                 names = element_names(np.full(robot.n, i), columns)
                 rec.log(f"{ENTITY_MATRIX.format(frame=frame)}/row_{i + 1}",
                         rr.SeriesLines(names=names, colors=self.colors), static=True, strict=True)
-        rec.log(ENTITY_COUPLING, rr.SeriesLines(names=self._pair_names, colors=self.pair_colors()), static=True, strict=True)
+        if self.lossless:
+            rec.log(ENTITY_COUPLING, rr.SeriesLines(names=self._pair_names, colors=self.pair_colors()), static=True,
+                    strict=True)
+        for name, color in zip(self._pair_names, self.pair_colors(), strict=True):
+            rec.log(ENTITY_COUPLING_PAIR.format(pair=name), rr.SeriesLines(names=[name], colors=[color]), static=True,
+                    strict=True)
+        rec.log(ENTITY_COUPLING_MATRIX, rr.Tensor.from_fields(value_range=[0.0, 1.0]), static=True, strict=True)
+        rec.log(ENTITY_COLOUR_SCALE.format(name="coupling"), rr.Tensor(scale_bar(0.0, 1.0), value_range=[0.0, 1.0]),
+                static=True, strict=True)
         self.drawing.log_static(rec)
 
     # -- per chunk ------------------------------------------------------------------------
@@ -172,30 +196,60 @@ class RrdRecording:
             self._unflushed = 0
 
     def _send(self, samples: slice, H: np.ndarray) -> None:
-        """Every sample of the scalar series; the heatmap and the robot at the display rate."""
+        """The scalar series (every sample, or the display envelope); the heatmaps and the robot at the display rate."""
         import rerun as rr
 
         rec, traj, n = self.rec, self.trajectory, self.robot.n
-        index = rr.TimeColumn(TIMELINE, duration=durations(traj.t[samples]))
+
+        def send(entity: str, values: np.ndarray, index) -> None:
+            rec.send_columns(entity, indexes=[index], columns=[scalar_column(values)], strict=True)
+
+        points = self.series.points(samples, H)
+        self._send_points(points)
+        matrices = {frame: H if frame == "link" else H * self._scales[frame] for frame in self.frames}
+        if self.lossless:
+            index = rr.TimeColumn(TIMELINE, duration=durations(traj.t[samples]))
+            for name in ("q", "qd", "qdd"):
+                send(f"{ENTITY_JOINTS}/{name}", getattr(traj, name)[samples], index)
+            diagonal = np.arange(n)
+            send(ENTITY_EFFECTIVE_INERTIA, H[:, diagonal, diagonal] * self._motor[diagonal, diagonal], index)
+            k_values = coupling(H)
+            np.maximum(self._max_coupling, np.abs(k_values).max(axis=0), out=self._max_coupling)
+            send(ENTITY_COUPLING, k_values, index)
+            for frame, matrix in matrices.items():
+                for i in range(n):
+                    send(f"{ENTITY_MATRIX.format(frame=frame)}/row_{i + 1}", matrix[:, i, :], index)
+        self._send_display(samples, matrices, H)
+
+    def _send_points(self, points) -> None:
+        """The envelope points: per-pair couplings always; every other series unless lossless."""
+        import rerun as rr
+
+        if not len(points):
+            return
+        rec, n, series = self.rec, self.robot.n, self.series
+        index = rr.TimeColumn(TIMELINE, duration=durations(points.t))
 
         def send(entity: str, values: np.ndarray) -> None:
             rec.send_columns(entity, indexes=[index], columns=[scalar_column(values)], strict=True)
 
-        for name in ("q", "qd", "qdd"):
-            send(f"{ENTITY_JOINTS}/{name}", getattr(traj, name)[samples])
-        diagonal = np.arange(n)
-        send(ENTITY_EFFECTIVE_INERTIA, H[:, diagonal, diagonal] * self._motor[diagonal, diagonal])
-        k_values = coupling(H)
-        np.maximum(self._max_coupling, np.abs(k_values).max(axis=0), out=self._max_coupling)
-        send(ENTITY_COUPLING, k_values)
-        matrices = {frame: H if frame == "link" else H * self._scales[frame] for frame in self.frames}
-        for frame, matrix in matrices.items():
+        np.maximum(self._max_coupling, np.abs(points.coupling).max(axis=0), out=self._max_coupling)
+        effective = series.effective(points)
+        np.maximum(self._effective_max, effective.max(axis=0), out=self._effective_max)
+        for k, name in enumerate(self._pair_names):
+            send(ENTITY_COUPLING_PAIR.format(pair=name), points.coupling[:, k])
+        if self.lossless:
+            return
+        for order, name in enumerate(("q", "qd", "qdd")):
+            send(f"{ENTITY_JOINTS}/{name}", points.joints[:, order * n:(order + 1) * n])
+        send(ENTITY_EFFECTIVE_INERTIA, effective)
+        columns = np.arange(n)
+        for frame in self.frames:
             for i in range(n):
-                send(f"{ENTITY_MATRIX.format(frame=frame)}/row_{i + 1}", matrix[:, i, :])
-        self._send_display(samples, matrices)
+                send(f"{ENTITY_MATRIX.format(frame=frame)}/row_{i + 1}", series.frame(points, frame, np.full(n, i), columns))
 
-    def _send_display(self, samples: slice, matrices: dict[str, np.ndarray]) -> None:
-        """The heatmaps and the robot's joints at the samples opening a new display slot."""
+    def _send_display(self, samples: slice, matrices: dict[str, np.ndarray], H: np.ndarray) -> None:
+        """The heatmaps (the matrix, and |k_ij|) and the robot's joints at the samples opening a new display slot."""
         import rerun as rr
 
         traj = self.trajectory
@@ -208,19 +262,29 @@ class RrdRecording:
         for frame, matrix in matrices.items():
             self.rec.send_columns(f"{ENTITY_MATRIX.format(frame=frame)}/heatmap", indexes=[shown],
                                   columns=[tensor_column(matrix[keep])], strict=True)
+            span = self._heat_range[frame]
+            span[0], span[1] = min(span[0], float(matrix[keep].min())), max(span[1], float(matrix[keep].max()))
+        k = np.abs(coupling_matrix(H[keep]))
+        k[:, np.arange(self.robot.n), np.arange(self.robot.n)] = 0.0  # the diagonal (1) is no coupling
+        self.rec.send_columns(ENTITY_COUPLING_MATRIX, indexes=[shown], columns=[tensor_column(k)], strict=True)
         self.drawing.send(self.rec, shown, traj.q[samples][keep])
 
     def pair_colors(self) -> np.ndarray:
-        """Colour of coupling (i, j): the mean of the axes' colours."""
-        i, j = self._pairs
-        return ((self.colors[i].astype(int) + self.colors[j]) // 2).astype(np.uint8)
+        """Colour of each coupling (i, j): :data:`PAIR_COLORS` in pair order (distinct, unlike mixed axis colours)."""
+        return PAIR_COLORS[np.arange(len(self._pair_names)) % len(PAIR_COLORS)]
 
     # -- the end ---------------------------------------------------------------------------
 
     def blueprint(self, *, active_tab: int = 0):
         """The dashboard: tabs Overview, Matrix, Joints, Robot."""
         return dashboard(self.robot, self.frames, self.largest_couplings(), self._pair_names, self.pair_colors(),
-                         hidden=self.drawing.hidden, active_tab=active_tab)
+                         hidden=self.drawing.hidden, active_tab=active_tab, small_axes=self.small_axes(),
+                         heat_range={frame: tuple(span) for frame, span in self._heat_range.items()})
+
+    def small_axes(self) -> list[int]:
+        """Axes whose largest effective inertia is below :data:`SMALL_AXIS` of the largest axis' (drawn in their own panel)."""
+        top = float(self._effective_max.max())
+        return [i for i in range(self.robot.n) if self._effective_max[i] < SMALL_AXIS * top]
 
     def largest_couplings(self) -> list[str]:
         """Names of the couplings with the largest ``max |k_ij|`` so far, largest first."""
@@ -229,7 +293,16 @@ class RrdRecording:
 
     def finish(self) -> None:
         """Send the blueprint and close the stream (the file keeps its partial name until :meth:`commit`)."""
+        import rerun as rr
+
         try:
+            self._send_points(self.series.finish())
+            for frame, (lo, hi) in self._heat_range.items():
+                if lo <= hi:
+                    self.rec.log(f"{ENTITY_MATRIX.format(frame=frame)}/heatmap", rr.Tensor.from_fields(value_range=[lo, hi]),
+                                 static=True, strict=True)
+                    self.rec.log(ENTITY_COLOUR_SCALE.format(name=frame), rr.Tensor(scale_bar(lo, hi), value_range=[lo, hi]),
+                                 static=True, strict=True)
             self.rec.send_blueprint(self.blueprint(), make_active=True, make_default=True)
             self.rec.flush()
         finally:
@@ -255,6 +328,11 @@ class RrdRecording:
 def durations(t: np.ndarray) -> np.ndarray:
     """Times [s] as ``timedelta64[ns]`` for the duration timeline (plain numbers would mean seconds)."""
     return np.rint(t * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
+
+def scale_bar(lo: float, hi: float) -> np.ndarray:
+    """A colour-scale bar ``(SCALE_STEPS, 1)``: ``hi`` at the top row down to ``lo`` at the bottom."""
+    return np.linspace(hi, lo, SCALE_STEPS)[:, None]
 
 
 def scalar_column(values: np.ndarray):
@@ -312,30 +390,42 @@ def _tensor_type():
 
 
 def dashboard(robot: Robot, frames: Sequence[str], largest: Sequence[str], pairs: Sequence[str], pair_colors: np.ndarray,
-              *, hidden: Sequence[str] = (), active_tab: int = 0):
+              *, hidden: Sequence[str] = (), active_tab: int = 0, small_axes: Sequence[int] = (),
+              heat_range: dict | None = None):
     """The blueprint: tabs Overview, Matrix, Joints, Robot (:data:`TAB_NAMES`), ``active_tab`` shown.
 
-    The Overview's coupling panel shows only the ``largest`` of the ``pairs``; the 3D view
-    leaves out the ``hidden`` entity paths.
+    The Overview draws the effective inertia of the ``small_axes`` (wrist axes, typically)
+    in a panel of their own, so that each panel's y axis fits its axes, and the ``largest``
+    of the couplings, one entity each (only they are in its legend). The Matrix tab has the
+    row panels, the heatmap of the matrix and of ``|k_ij|`` (fixed scale 0..1), each with
+    its colour scale; the 3D view leaves out the ``hidden`` entity paths.
     """
-    import rerun as rr
     import rerun.blueprint as rrb
 
     motor_unit = element_units(robot, "motor")[0][0]
-    overview = rrb.Vertical(
-        rrb.TimeSeriesView(origin=ENTITY_EFFECTIVE_INERTIA, name=f"Effective inertia per axis, motor side [{motor_unit}]"),
-        rrb.TimeSeriesView(origin=ENTITY_COUPLING, name="Largest couplings k_ij = h_ij / sqrt(h_ii h_jj) [-]",
-                           overrides={ENTITY_COUPLING: rr.SeriesLines.from_fields(
-                               names=list(pairs), colors=pair_colors,
-                               visible_series=[name in largest for name in pairs]).visualizer()}),
-        name=TAB_NAMES[0],
-    )
+    small = [i for i in range(robot.n) if i in set(small_axes)]
+    large = [i for i in range(robot.n) if i not in set(small)]
+
+    def effective(axes: list[int], title: str):
+        return rrb.TimeSeriesView(origin=ENTITY_EFFECTIVE_INERTIA, name=title,
+                                  overrides={ENTITY_EFFECTIVE_INERTIA: _visible(robot.n, axes)})
+
+    def listing(axes: list[int]) -> str:
+        return ", ".join(str(i + 1) for i in axes)
+
+    panels = [effective(large, f"Effective inertia, motor side, axes {listing(large)} [{motor_unit}]")]
+    if small:
+        panels.append(effective(small, f"Effective inertia, motor side, axes {listing(small)} [{motor_unit}]"))
+    panels.append(rrb.TimeSeriesView(origin=ENTITY_COUPLING, name="Largest couplings k_ij = h_ij / sqrt(h_ii h_jj) [-]",
+                                     contents=[ENTITY_COUPLING_PAIR.format(pair=name) for name in largest]))
+    overview = rrb.Vertical(*panels, name=TAB_NAMES[0])
     if len(frames) == 1:
-        matrix = matrix_view(robot, frames[0], name=TAB_NAMES[1])
+        matrix = matrix_view(robot, frames[0], name=TAB_NAMES[1], heat_range=(heat_range or {}).get(frames[0]))
     else:
-        matrix = rrb.Tabs(*[matrix_view(robot, frame, name=f"{TAB_NAMES[1]} ({frame})") for frame in frames],
+        matrix = rrb.Tabs(*[matrix_view(robot, frame, name=f"{TAB_NAMES[1]} ({frame})",
+                                        heat_range=(heat_range or {}).get(frame)) for frame in frames],
                           name=TAB_NAMES[1])
-    joints = rrb.Vertical(
+    joint_tab = rrb.Vertical(
         *[rrb.TimeSeriesView(origin=f"{ENTITY_JOINTS}/{name}", name=f"{name} [{joint_unit(robot, order)}]")
           for order, name in enumerate(("q", "qd", "qdd"))],
         name=TAB_NAMES[2],
@@ -347,7 +437,14 @@ def dashboard(robot: Robot, frames: Sequence[str], largest: Sequence[str], pairs
         column_shares=[2, 1],
         name=TAB_NAMES[3],
     )
-    return rrb.Blueprint(rrb.Tabs(overview, matrix, joints, robot_tab, active_tab=active_tab), collapse_panels=True)
+    return rrb.Blueprint(rrb.Tabs(overview, matrix, joint_tab, robot_tab, active_tab=active_tab), collapse_panels=True)
+
+
+def _visible(n: int, axes: list[int]):
+    """The series-lines override showing only ``axes`` of an ``n``-series entity."""
+    import rerun as rr
+
+    return rr.SeriesLines.from_fields(visible_series=[i in axes for i in range(n)]).visualizer()
 
 
 def joint_unit(robot: Robot, order: int) -> str:
@@ -357,14 +454,24 @@ def joint_unit(robot: Robot, order: int) -> str:
     return " or ".join(kind + suffix for kind in kinds)
 
 
-def matrix_view(robot: Robot, frame: str, *, name: str):
-    """One time-series panel per row of the matrix in ``frame``, and its heatmap."""
+def matrix_view(robot: Robot, frame: str, *, name: str, heat_range: tuple[float, float] | None = None):
+    """One time-series panel per row of the matrix in ``frame``; its heatmap and that of ``|k_ij|``, with colour scales."""
     import rerun.blueprint as rrb
 
     entity = ENTITY_MATRIX.format(frame=frame)
     units = element_units(robot, frame)
     rows = [rrb.TimeSeriesView(origin=f"{entity}/row_{i + 1}", name=f"{frame} row {i + 1}: h_{i + 1}_j [{units[i][i]}]")
             for i in range(robot.n)]
-    heatmap = rrb.TensorView(origin=f"{entity}/heatmap", name=f"{frame} matrix at the time cursor",
-                             scalar_mapping=rrb.TensorScalarMapping(colormap="viridis"))
-    return rrb.Horizontal(rrb.Grid(*rows, grid_columns=2), heatmap, column_shares=[3, 2], name=name)
+    mapping = rrb.TensorScalarMapping(colormap="viridis")
+    lo, hi = heat_range if heat_range is not None and heat_range[0] <= heat_range[1] else (0.0, 0.0)
+    unit = " or ".join(sorted({u for row in units for u in row}))
+    heatmap = rrb.TensorView(origin=f"{entity}/heatmap", name=f"{frame} matrix at the time cursor", scalar_mapping=mapping)
+    heat_scale = rrb.TensorView(origin=ENTITY_COLOUR_SCALE.format(name=frame), scalar_mapping=mapping,
+                                name=f"scale: {lo:.3g} (bottom) to {hi:.3g} (top) [{unit}]")
+    couplings = rrb.TensorView(origin=ENTITY_COUPLING_MATRIX, scalar_mapping=mapping,
+                               name="|k_ij| at the time cursor (diagonal left at 0)")
+    coupling_scale = rrb.TensorView(origin=ENTITY_COLOUR_SCALE.format(name="coupling"), scalar_mapping=mapping,
+                                    name="scale: 0 (bottom) to 1 (top)")
+    heatmaps = rrb.Vertical(rrb.Horizontal(heatmap, heat_scale, column_shares=[5, 1]),
+                            rrb.Horizontal(couplings, coupling_scale, column_shares=[5, 1]))
+    return rrb.Horizontal(rrb.Grid(*rows, grid_columns=2), heatmaps, column_shares=[3, 2], name=name)

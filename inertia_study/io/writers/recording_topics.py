@@ -106,3 +106,71 @@ def recording_topics(robot: Robot) -> list[Topic]:
                         "normalised coupling k_i_j = h_ij / sqrt(h_ii h_jj) of the link-side H "
                         "(the motor frame gives the same up to the sign of r_i r_j)"))
     return topics
+
+
+TOPIC_JOINTS = "/joints/{name}"
+
+
+@dataclass(frozen=True)
+class ArrayTopic:
+    """One topic of the ``display`` layout: a ``std_msgs/msg/Float64MultiArray`` of named values.
+
+    Attributes:
+        topic: the MCAP channel topic.
+        names: the name of each value (in the channel metadata; the message has none).
+        units: the unit of each value.
+        description: what the values are.
+        full_rate: every trajectory sample (True), or the display envelope's points.
+        label: the message's one dimension label.
+
+    """
+
+    topic: str
+    names: list[str]
+    units: list[str]
+    description: str
+    full_rate: bool
+    label: str
+
+    @property
+    def layout(self):
+        """The message layout (:func:`~inertia_study.io.codecs.multiarray_cdr.multiarray_layout`)."""
+        from inertia_study.io.codecs.multiarray_cdr import multiarray_layout
+
+        return multiarray_layout(len(self.names), self.label)
+
+    def channel_metadata(self) -> dict[str, str]:
+        """Channel metadata (values ``str``): description, names, units and rate."""
+        rate = "every trajectory sample" if self.full_rate else "min/max envelope for display (docs/recordings.md)"
+        return {"description": self.description, "names": json.dumps(self.names), "units": json.dumps(self.units),
+                "rate": rate}
+
+
+def display_topics(robot: Robot) -> list[ArrayTopic]:
+    """The topics of the ``display`` layout: the link frame at full rate first, then the envelopes."""
+    joints, n = list(robot.joint_names), robot.n
+    topics = []
+    for frame in FRAMES:
+        rows, cols = frame_elements(n, frame)
+        units = element_units(robot, frame)
+        kind = "all elements, row by row" if frame == "paper" else "upper triangle of a symmetric matrix, row by row"
+        topics.append(ArrayTopic(
+            TOPIC_INERTIA.format(frame=frame), element_names(rows, cols),
+            [units[i][j] for i, j in zip(rows.tolist(), cols.tolist(), strict=True)],
+            f"inertia-matrix elements h_i_j in the {frame} frame (row i, column j, 1-based; {kind})",
+            full_rate=frame == "link", label="element",
+        ))
+    for order, name in enumerate(("q", "qd", "qdd")):
+        topics.append(ArrayTopic(TOPIC_JOINTS.format(name=name), joints, joint_units(robot, order),
+                                 f"joint {['positions', 'velocities', 'accelerations'][order]} {name} of the trajectory",
+                                 full_rate=False, label="joint"))
+    motor = element_units(robot, "motor")
+    topics.append(ArrayTopic(TOPIC_EFFECTIVE_INERTIA, joints, [motor[i][i] for i in range(n)],
+                             "motor-side effective inertia J_m,i + H_rigid,ii / r_i^2 of each axis",
+                             full_rate=False, label="axis"))
+    pairs = element_names(*coupling_pairs(n), prefix="k")
+    topics.append(ArrayTopic(TOPIC_COUPLING, pairs, ["1"] * len(pairs),
+                             "normalised coupling k_i_j = h_ij / sqrt(h_ii h_jj) of the link-side H "
+                             "(the motor frame gives the same up to the sign of r_i r_j)", full_rate=False, label="pair"))
+    topics.sort(key=lambda topic: not topic.full_rate)
+    return topics

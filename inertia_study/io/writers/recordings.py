@@ -110,28 +110,39 @@ def recording_attachments(robot: Robot, trajectory_path: Path | None) -> list[tu
 @contextmanager
 def open_recordings(robot: Robot, trajectory: Trajectory, *, mcap: Path | None = None, rrd: Path | None = None,
                     frame: str = "motor", metadata: dict[str, str] | None = None,
-                    attachments: Sequence[tuple[str, str, bytes]] = (), chunk_size: int = 16384) -> Iterator[list]:
+                    attachments: Sequence[tuple[str, str, bytes]] = (), chunk_size: int = 16384,
+                    layout: str = "display", time_origin_ns: int = 0) -> Iterator[list]:
     """The sinks writing ``mcap`` and/or ``rrd``, finished on success and removed on failure.
 
     The rerun recording holds the matrix rows and heatmap of ``frame``; the MCAP file holds
-    every frame. The Foxglove layout is written beside the MCAP file.
+    every frame. The Foxglove layout is written beside the MCAP file. ``layout`` is
+    ``display`` (the link frame at full rate, every other series as its min/max envelope)
+    or ``lossless`` (every series at every sample); see
+    :mod:`inertia_study.io.writers.recording_series`. MCAP log times are
+    ``time_origin_ns + round(t * 1e9)``.
     """
     from inertia_study.io.writers.foxglove_layout import LayoutFile, layout_path
-    from inertia_study.io.writers.recording_mcap import McapRecording
+    from inertia_study.io.writers.recording_mcap import DisplayMcapRecording, McapRecording
     from inertia_study.io.writers.recording_rrd import RrdRecording
+    from inertia_study.io.writers.recording_series import RecordedSeries, check_layout
 
+    check_layout(layout)
+    series = RecordedSeries(robot, trajectory)
     sinks: list = []
     try:
         if mcap is not None:
-            sinks.append(McapRecording(mcap, robot, trajectory, metadata=metadata or {},
-                                       attachments=attachments, chunk_size=chunk_size))
+            kind = DisplayMcapRecording if layout == "display" else McapRecording
+            extra = {"series": series} if layout == "display" else {}
+            sinks.append(kind(mcap, robot, trajectory, metadata=metadata or {}, attachments=attachments,
+                              chunk_size=chunk_size, time_origin_ns=time_origin_ns, **extra))
         if rrd is not None:
-            sinks.append(RrdRecording(rrd, robot, trajectory, frames=(frame,), properties=metadata or {}))
+            sinks.append(RrdRecording(rrd, robot, trajectory, frames=(frame,), properties=metadata or {},
+                                      series=series, lossless=layout == "lossless"))
         yield sinks
         for sink in list(sinks):
             sink.finish()
         if mcap is not None:
-            sinks.append(LayoutFile(layout_path(mcap), robot))
+            sinks.append(LayoutFile(layout_path(mcap), robot, lossless=layout == "lossless"))
     except BaseException:
         for sink in sinks:
             sink.abort()

@@ -1,0 +1,133 @@
+"""Min/max envelopes: a series decimated for display without losing a peak.
+
+Time is cut into buckets of ``bucket`` seconds from ``t0`` (bucket ``b`` holds the samples
+with ``floor((t - t0) / bucket) == b``). Each bucket of two or more samples becomes two
+points, at the times of its first and its last sample; per series, the first point carries
+whichever of the bucket's minimum and maximum comes first and the second point the other.
+A bucket of one sample is that sample.
+
+So every plotted value is a value the series takes, every bucket's minimum and maximum is
+plotted (no peak is lost at any zoom), a monotonic run inside a bucket is exact at both
+ends, and an extreme is shown at most one bucket from where it happens: the display
+tolerance is the time shift (< ``bucket``), the values are the series' own float64 values.
+
+The envelope streams: :meth:`Envelope.add` takes the series chunk by chunk (times and
+``(k, m)`` values) and returns the points of the buckets completed so far; the bucket still
+open at the end of a chunk waits for the next (or :meth:`Envelope.finish`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _fold(t, values, t0, bucket, state_bucket, state_first, state_last, lo, hi, lo_at, hi_at, count,
+          out_t, out_v):
+    """Fold a chunk into the open bucket; write the points of closed buckets; return how many."""
+    m = values.shape[1]
+    points = 0
+    for s in range(t.shape[0]):
+        b = np.floor((t[s] - t0) / bucket)
+        if count[0] > 0 and b != state_bucket[0]:
+            points = _emit(state_first[0], state_last[0], lo, hi, lo_at, hi_at, count[0], out_t, out_v, points)
+            count[0] = 0
+        if count[0] == 0:
+            state_bucket[0] = b
+            state_first[0] = t[s]
+            for j in range(m):
+                lo[j] = values[s, j]
+                hi[j] = values[s, j]
+                lo_at[j] = 0
+                hi_at[j] = 0
+        else:
+            for j in range(m):
+                v = values[s, j]
+                if v < lo[j]:
+                    lo[j] = v
+                    lo_at[j] = count[0]
+                if v > hi[j]:
+                    hi[j] = v
+                    hi_at[j] = count[0]
+        state_last[0] = t[s]
+        count[0] += 1
+    return points
+
+
+@njit(cache=True)
+def _emit(first, last, lo, hi, lo_at, hi_at, count, out_t, out_v, points):
+    m = lo.shape[0]
+    if count == 1:
+        out_t[points] = first
+        for j in range(m):
+            out_v[points, j] = lo[j]
+        return points + 1
+    out_t[points] = first
+    out_t[points + 1] = last
+    for j in range(m):
+        if lo_at[j] <= hi_at[j]:
+            out_v[points, j] = lo[j]
+            out_v[points + 1, j] = hi[j]
+        else:
+            out_v[points, j] = hi[j]
+            out_v[points + 1, j] = lo[j]
+    return points + 2
+
+
+class Envelope:
+    """The streaming min/max envelope of ``m`` series sharing one time axis.
+
+    Args:
+        m: number of series (columns of the values).
+        bucket: bucket width [s].
+        t0: start of the first bucket [s] (the trajectory's first time).
+
+    """
+
+    def __init__(self, m: int, bucket: float, t0: float) -> None:
+        self.m = m
+        self.bucket = float(bucket)
+        self.t0 = float(t0)
+        self._bucket = np.zeros(1)
+        self._first = np.zeros(1)
+        self._last = np.zeros(1)
+        self._lo = np.zeros(m)
+        self._hi = np.zeros(m)
+        self._lo_at = np.zeros(m, dtype=np.int64)
+        self._hi_at = np.zeros(m, dtype=np.int64)
+        self._count = np.zeros(1, dtype=np.int64)
+
+    def add(self, t: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Fold in samples at times ``t`` ``(k,)`` [s] with ``values`` ``(k, m)``; the points of closed buckets.
+
+        Returns:
+            ``(times (p,), values (p, m))``, in time order.
+
+        """
+        k = len(t)
+        out_t = np.empty(k + 2)
+        out_v = np.empty((k + 2, self.m))
+        points = _fold(np.ascontiguousarray(t, dtype=np.float64), np.ascontiguousarray(values, dtype=np.float64),
+                       self.t0, self.bucket, self._bucket, self._first, self._last, self._lo, self._hi,
+                       self._lo_at, self._hi_at, self._count, out_t, out_v)
+        return out_t[:points], out_v[:points]
+
+    def finish(self) -> tuple[np.ndarray, np.ndarray]:
+        """The points of the bucket still open (none if it is empty)."""
+        out_t = np.empty(2)
+        out_v = np.empty((2, self.m))
+        if self._count[0] == 0:
+            return out_t[:0], out_v[:0]
+        points = _emit(self._first[0], self._last[0], self._lo, self._hi, self._lo_at, self._hi_at,
+                       self._count[0], out_t, out_v, 0)
+        self._count[0] = 0
+        return out_t[:points], out_v[:points]
+
+
+def envelope(t: np.ndarray, values: np.ndarray, bucket: float) -> tuple[np.ndarray, np.ndarray]:
+    """The whole envelope of ``values`` ``(T, m)`` at times ``t`` ``(T,)`` [s] in one call."""
+    env = Envelope(values.shape[1], bucket, float(t[0]))
+    head = env.add(t, values)
+    tail = env.finish()
+    return np.concatenate([head[0], tail[0]]), np.concatenate([head[1], tail[1]])
