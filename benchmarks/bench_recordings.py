@@ -1,14 +1,23 @@
-"""Wall time, peak memory and file sizes of a study with its recordings (MCAP and .rrd).
+"""End to end with the recordings (MCAP and .rrd), as ratios to references run in the same process.
 
-    .venv/bin/python benchmarks/bench_recordings.py [--hours 1.0] [--rate 1000] [--out DIR]
-        [--variants study,mcap,rrd,both]
+    .venv/bin/python benchmarks/bench_recordings.py [--hours 0.25] [--rate 1000] [--out DIR]
+        [--variants study,display,lossless]
 
 Runs what ``inertia-study analyze --mcap --rrd`` runs (output checks, run metadata, the study
 with both writers as sinks, the statistics) on a UR5 trajectory generated in memory: smooth
 sinusoids with their analytic velocities and accelerations. Each variant runs in a fresh
-process so that its peak RSS is its own, once the files of the one before are deleted and
-written back (``os.sync``): 6 GB still being flushed to disk would slow it down. Target (issue 4): ``both`` on 1 h at 1 kHz in at most
-30 s and 1.5 GB.
+process so that its peak RSS is its own, and there, on the same samples, the two references:
+
+* ``pin.crba loop``: a Python loop over ``pin.crba`` for every sample (the issue's 1.5x target
+  is the variant's wall time over this one's);
+* ``np.save``: the arrays a full-rate float64 archive would hold (t, q, qd, qdd and the
+  link-frame matrix's unique elements), saved chunk by chunk with ``np.save`` into one file in
+  the same folder (the I/O reference).
+
+Variants: ``study`` (statistics, no files), ``display`` (both recordings, the default layout),
+``lossless`` (both recordings, every series at every sample). Before each, the files of the
+one before are deleted and written back (``os.sync``). Sizes are also given per hour of
+trajectory (they are proportional to its length).
 """
 
 from __future__ import annotations
@@ -47,8 +56,52 @@ def ur5_trajectory(samples: int, rate: float):
     return robot, Trajectory(t=t, q=q, qd=qd, qdd=qdd, joint_names=robot.joint_names, source="generated: UR5 sinusoids")
 
 
+def pin_loop_seconds(robot, q: np.ndarray) -> float:
+    """Wall time of ``for qk in Q: out[k] = pin.crba(model, data, qk)`` over every sample, in blocks."""
+    import pinocchio as pin
+
+    from inertia_study.model.pinocchio_model import pinocchio_configuration
+
+    model = robot.model
+    data = model.createData()
+    out = np.empty((1 << 16, robot.n, robot.n))
+    elapsed = 0.0
+    for start in range(0, len(q), len(out)):
+        Q = pinocchio_configuration(model, q[start:start + len(out)])
+        begin = time.perf_counter()
+        for k, qk in enumerate(Q):
+            out[k] = pin.crba(model, data, qk)
+        elapsed += time.perf_counter() - begin
+    return elapsed
+
+
+def np_save_seconds(robot, trajectory, folder: Path) -> tuple[float, int]:
+    """Wall time and size of ``np.save`` of t, q, qd, qdd and the link frame's unique H, chunk by chunk, synced."""
+    from inertia_study.analysis.elements import frame_elements
+    from inertia_study.dynamics.inertia import iter_inertia
+
+    rows, cols = frame_elements(robot.n, "link")
+    path = folder / "reference.npy"
+    elapsed = 0.0
+    with open(path, "wb") as handle:
+        for samples, H in iter_inertia(robot, trajectory.q):
+            arrays = [trajectory.t[samples], trajectory.q[samples], trajectory.qd[samples], trajectory.qdd[samples],
+                      H[:, rows, cols]]
+            begin = time.perf_counter()
+            for array in arrays:
+                np.save(handle, np.ascontiguousarray(array))
+            elapsed += time.perf_counter() - begin
+        begin = time.perf_counter()
+        handle.flush()
+        os.fsync(handle.fileno())
+        elapsed += time.perf_counter() - begin
+    size = path.stat().st_size
+    path.unlink()
+    return elapsed, size
+
+
 def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
-    """One variant in this process; returns its figures."""
+    """One variant in this process, then its references; returns the figures."""
     from inertia_study.analysis.statistics import study_inertia
     from inertia_study.cli.analyze import FRAME_MEANING
     from inertia_study.io.writers.recordings import (
@@ -61,35 +114,46 @@ def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
 
     samples = int(hours * 3600 * rate)
     robot, trajectory = ur5_trajectory(samples, rate)
-    mcap = out / "bench.mcap" if variant in ("mcap", "both") else None
-    rrd = out / "bench.rrd" if variant in ("rrd", "both") else None
+    files = variant != "study"
+    mcap, rrd = (out / "bench.mcap", out / "bench.rrd") if files else (None, None)
     warm = slice(0, 2000)
-    study_inertia(robot, Trajectory(t=trajectory.t[warm], q=trajectory.q[warm], qd=trajectory.qd[warm], qdd=trajectory.qdd[warm],
-                                    joint_names=robot.joint_names))  # loads the compiled kernel
+    short = Trajectory(t=trajectory.t[warm], q=trajectory.q[warm], qd=trajectory.qd[warm], qdd=trajectory.qdd[warm],
+                       joint_names=robot.joint_names)
+    if files:  # compile the kernels (cached on disk) and start rerun once, outside the timing
+        with open_recordings(robot, short, mcap=out / "warm.mcap", rrd=out / "warm.rrd", frame="paper",
+                             layout=variant) as sinks:
+            study_inertia(robot, short, sinks=sinks)
+        for path in out.glob("warm.*"):
+            path.unlink()
+    study_inertia(robot, short)
     start = time.perf_counter()
-    if variant == "study":
+    if not files:
         stats = study_inertia(robot, trajectory)
     else:
         check_recordings(mcap=mcap, rrd=rrd, inputs=[robot.source], force=True)
         metadata = run_metadata(robot, trajectory, trajectory_path=None, frame="paper", method="crba-batched",
                                 frame_meanings=FRAME_MEANING, command_line="benchmarks/bench_recordings.py")
         with open_recordings(robot, trajectory, mcap=mcap, rrd=rrd, frame="paper", metadata=metadata,
-                             attachments=recording_attachments(robot, None)) as sinks:
+                             attachments=recording_attachments(robot, None), layout=variant,
+                             time_origin_ns=1_767_225_600 * 10**9) as sinks:
             stats = study_inertia(robot, trajectory, sinks=sinks)
     stats.referred(robot.drives, "paper")
     wall = time.perf_counter() - start
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    cpu = sum(resource.getrusage(resource.RUSAGE_SELF)[:2])
     sizes = {p.name: p.stat().st_size for p in (mcap, rrd) if p is not None}
-    return {"variant": variant, "samples": samples, "wall_s": wall,
-            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            "cpu_s": sum(resource.getrusage(resource.RUSAGE_SELF)[:2]), "sizes": sizes}
+    loop = pin_loop_seconds(robot, trajectory.q)
+    save, save_size = np_save_seconds(robot, trajectory, out)
+    return {"variant": variant, "samples": samples, "wall_s": wall, "peak_rss_mb": peak, "cpu_s": cpu,
+            "sizes": sizes, "pin_loop_s": loop, "np_save_s": save, "np_save_bytes": save_size}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--hours", type=float, default=1.0)
+    parser.add_argument("--hours", type=float, default=0.25)
     parser.add_argument("--rate", type=float, default=1000.0)
     parser.add_argument("--out", type=Path, default=None, help="folder for the files (default: a temporary one)")
-    parser.add_argument("--variants", default="study,mcap,rrd,both")
+    parser.add_argument("--variants", default="study,display,lossless")
     parser.add_argument("--one", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
@@ -97,17 +161,28 @@ def main() -> None:
         return
     with tempfile.TemporaryDirectory(dir=args.out) as folder:
         print(f"UR5, {int(args.hours * 3600 * args.rate)} samples ({args.hours:g} h at {args.rate:g} Hz), "
-              f"{os.cpu_count()} CPUs; files in {folder}")
+              f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f}; files in {folder}")
+        print(f"{'variant':<9} {'wall':>7} {'/ pin loop':>10} {'/ np.save':>9} {'cpu':>7} {'peak RSS':>9}  files (per hour)")
         for variant in args.variants.split(","):
             for path in Path(folder).iterdir():  # earlier variants' files would share the disk's write-back
                 path.unlink()
             os.sync()
             command = [sys.executable, __file__, "--one", variant, "--hours", str(args.hours),
                        "--rate", str(args.rate), "--out", folder]
-            result = json.loads(subprocess.run(command, check=True, capture_output=True, text=True).stdout.splitlines()[-1])
-            sizes = ", ".join(f"{name} {size / 1e6:.0f} MB" for name, size in result["sizes"].items())
-            print(f"{variant:<6} wall {result['wall_s']:6.1f} s  cpu {result['cpu_s']:6.1f} s  "
-                  f"peak RSS {result['peak_rss_mb']:6.0f} MB  {sizes}")
+            done = subprocess.run(command, capture_output=True, text=True)
+            if done.returncode:
+                sys.exit(done.stderr)
+            result = json.loads(done.stdout.splitlines()[-1])
+            per_hour = 3600 * args.rate / result["samples"]
+            total = sum(result["sizes"].values())
+            sizes = ", ".join(f"{name} {size / 1e6:.0f} MB ({size * per_hour / 1e9:.2f} GB/h)"
+                              for name, size in result["sizes"].items())
+            if total:
+                sizes += f"; together {total * per_hour / 1e9:.2f} GB/h (np.save {result['np_save_bytes'] * per_hour / 1e9:.2f} GB/h)"
+            print(f"{variant:<9} {result['wall_s']:6.1f}s {result['wall_s'] / result['pin_loop_s']:9.2f}x "
+                  f"{result['wall_s'] / result['np_save_s']:8.2f}x {result['cpu_s']:6.1f}s {result['peak_rss_mb']:7.0f}MB  {sizes}")
+            print(f"{'':<9} references: pin.crba loop {result['pin_loop_s']:.1f} s "
+                  f"({result['samples'] / result['pin_loop_s'] / 1e6:.2f} M samples/s), np.save {result['np_save_s']:.1f} s")
 
 
 if __name__ == "__main__":

@@ -159,7 +159,7 @@ def test_blueprint_has_the_four_tabs(recorded):
     overview, matrix, joints, robot_tab = (views_below(items, tab) for tab in tabs)
     # issue 12: the effective inertia of small (wrist) axes in a panel of its own, then the largest couplings
     assert [(v[0], v[2]) for v in overview[:-1]] == [("TimeSeries", ENTITY_EFFECTIVE_INERTIA)] * (len(overview) - 1)
-    assert len(overview) in (2, 3) and overview[-1][:1] == ("TimeSeries",) and overview[-1][2] == ENTITY_COUPLING
+    assert len(overview) in (2, 3) and overview[-1][:1] == ("TimeSeries",) and overview[-1][2] == "/largest_couplings"
     rows = [f"{ENTITY_MATRIX.format(frame='paper')}/row_{i + 1}" for i in range(robot.n)]
     # issue 12: the matrix heatmap and |k_ij| on a fixed 0..1 scale, each beside its colour scale
     assert [(v[0], v[2]) for v in matrix] == [("TimeSeries", row) for row in rows] + [

@@ -57,8 +57,12 @@ def coupling(H: np.ndarray) -> np.ndarray:
         H: a chunk ``(k, n, n)`` of symmetric positive definite matrices (link side).
 
     """
-    rows, cols = coupling_pairs(H.shape[1])
-    return coupling_matrix(H)[:, rows, cols]
+    n = H.shape[1]
+    rows, cols = coupling_pairs(n)
+    flat = H.reshape(len(H), n * n)
+    root = np.sqrt(flat[:, :: n + 1])
+    # coupling_matrix's operations on the pairs only (take: a fraction of the time of H[:, rows, cols])
+    return np.take(flat, rows * n + cols, axis=1) / (np.take(root, rows, axis=1) * np.take(root, cols, axis=1))
 
 
 def normalised_coupling(H: np.ndarray) -> np.ndarray:

@@ -70,6 +70,9 @@ def make_backend(model: pin.Model, method: str = DEFAULT_METHOD) -> Backend:
     """The backend called ``method`` for ``model``."""
     if method not in BACKENDS:
         raise UnknownMethod(method)
+    from inertia_study.dynamics.backends.threads import configure_threads
+
+    configure_threads()  # half the CPUs, dynamic scheduling (threads.py says why)
     module, name = BACKENDS[method].split(":")
     cls = getattr(importlib.import_module(f"{__name__}.{module}"), name)
     return cls(model)

@@ -167,7 +167,13 @@ def sample_records(layouts: Sequence[JointStateLayout | MultiArrayLayout], chann
 def filled(records: SampleRecords, count: int) -> np.ndarray:
     """``count`` rows of the template, bytes copied (a structured copy skips the bytes between fields)."""
     rows = np.empty(count, dtype=records.dtype)
-    rows.view(np.uint8).reshape(count, records.size)[:] = records.template.view(np.uint8)
+    raw = rows.view(np.uint8).reshape(count, records.size)
+    raw[:1] = records.template.view(np.uint8)
+    done = 1
+    while done < count:  # doubling copies of whole rows: memcpy speed, not a broadcast per byte
+        step = min(done, count - done)
+        raw[done:done + step] = raw[:step]
+        done += step
     return rows
 
 

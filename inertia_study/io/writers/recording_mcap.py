@@ -39,7 +39,7 @@ PROFILE = "ros2"
 CHUNK_SECONDS = 1.0  # trajectory time per MCAP chunk, at most
 CHUNK_BYTES = 8 << 20  # uncompressed bytes per MCAP chunk, at most
 NS = 1_000_000_000
-DISPLAY_ZSTD_LEVEL = 3  # the display layout is 20x smaller: a better ratio costs little time
+DISPLAY_ZSTD_LEVEL = ZSTD_LEVEL  # level 3 is 8 % smaller but 4x slower (1 us a sample here): the bottleneck
 
 
 def flat_elements(robot: Robot) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
@@ -68,6 +68,12 @@ def time_metadata(origin_ns: int, offset: float) -> dict[str, str]:
     utc = datetime.fromtimestamp(origin_ns // NS, UTC).isoformat() if origin_ns else "1970-01-01T00:00:00+00:00 (none given)"
     return {"time_origin_ns": str(origin_ns), "time_origin_utc": utc, "time_offset_s": repr(offset),
             "time": "log_time = publish_time (= header stamp) = time_origin_ns + round((t + time_offset_s) * 1e9) ns"}
+
+
+def envelope_capacity(t: np.ndarray, chunk: int, bucket: float) -> int:
+    """The most envelope points one study chunk of ``chunk`` samples can complete (two per bucket it touches)."""
+    span = float(np.max(t[chunk - 1:] - t[: len(t) - chunk + 1])) if len(t) > chunk else float(t[-1] - t[0])
+    return int(min(chunk + 2, 2 * (np.ceil(span / bucket) + 3)))
 
 
 def chunk_bounds(t: np.ndarray, t0: float, max_samples: int) -> list[tuple[int, int]]:
@@ -278,8 +284,8 @@ class DisplayMcapRecording:
         self._full_records = sample_records([topic.layout for topic in self.full], self._full_channels)
         self._shown_records = sample_records([topic.layout for topic in self.shown], self._shown_channels)
         capacity = min(chunk_size, trajectory.samples)
-        self._buffers = [(filled(self._full_records, capacity), filled(self._shown_records, capacity + 2))
-                         for _ in range(2)]
+        shown = envelope_capacity(trajectory.t, capacity, series.bucket)
+        self._buffers = [(filled(self._full_records, capacity), filled(self._shown_records, shown)) for _ in range(2)]
         self._futures: list[list] = [[], []]
         self._turn = 0
         self._max_samples = max(1, CHUNK_BYTES // self._full_records.size)
@@ -314,11 +320,11 @@ class DisplayMcapRecording:
 
     def shown_values(self, points) -> list[np.ndarray]:
         """The envelope values of every decimated topic, in topic order ``(p, m)``."""
-        series, n = self.series, self.robot.n
+        series = self.series
         by_topic = {TOPIC_INERTIA.format(frame=frame): series.frame(points, frame, *self._frames[frame])
                     for frame in FRAMES}
-        for order, name in enumerate(("q", "qd", "qdd")):
-            by_topic[TOPIC_JOINTS.format(name=name)] = points.joints[:, order * n:(order + 1) * n]
+        for name in ("q", "qd", "qdd"):
+            by_topic[TOPIC_JOINTS.format(name=name)] = getattr(points, name)
         by_topic[TOPIC_EFFECTIVE_INERTIA] = series.effective(points)
         by_topic[TOPIC_COUPLING] = points.coupling
         return [by_topic[topic.topic] for topic in self.shown]

@@ -47,7 +47,7 @@ ENTITY_EFFECTIVE_INERTIA = "/effective_inertia"
 ENTITY_MATRIX = "/matrix/{frame}"
 ENTITY_COUPLING = "/coupling"
 TAB_NAMES = ("Overview", "Matrix", "Joints", "Robot")
-ENTITY_COUPLING_PAIR = "/coupling/{pair}"
+ENTITY_COUPLING_LARGEST = "/largest_couplings/{pair}"
 ENTITY_COUPLING_MATRIX = "/coupling_matrix"
 ENTITY_COLOUR_SCALE = "/colour_scale/{name}"
 LARGEST_COUPLINGS = 4
@@ -136,6 +136,7 @@ class RrdRecording:
         self._pairs = coupling_pairs(robot.n)
         self._pair_names = element_names(*self._pairs, prefix="k")
         self._max_coupling = np.zeros(len(self._pair_names))
+        self._coupling_points: list[tuple[np.ndarray, np.ndarray]] = []  # the envelope, for the largest at the end
         self._last_slot = -np.inf
         self._unflushed = 0
         self._output = AtomicOutput(self.path)
@@ -172,12 +173,8 @@ class RrdRecording:
                 names = element_names(np.full(robot.n, i), columns)
                 rec.log(f"{ENTITY_MATRIX.format(frame=frame)}/row_{i + 1}",
                         rr.SeriesLines(names=names, colors=self.colors), static=True, strict=True)
-        if self.lossless:
-            rec.log(ENTITY_COUPLING, rr.SeriesLines(names=self._pair_names, colors=self.pair_colors()), static=True,
-                    strict=True)
-        for name, color in zip(self._pair_names, self.pair_colors(), strict=True):
-            rec.log(ENTITY_COUPLING_PAIR.format(pair=name), rr.SeriesLines(names=[name], colors=[color]), static=True,
-                    strict=True)
+        rec.log(ENTITY_COUPLING, rr.SeriesLines(names=self._pair_names, colors=self.pair_colors()), static=True,
+                strict=True)
         rec.log(ENTITY_COUPLING_MATRIX, rr.Tensor.from_fields(value_range=[0.0, 1.0]), static=True, strict=True)
         rec.log(ENTITY_COLOUR_SCALE.format(name="coupling"), rr.Tensor(scale_bar(0.0, 1.0), value_range=[0.0, 1.0]),
                 static=True, strict=True)
@@ -222,7 +219,7 @@ class RrdRecording:
         self._send_display(samples, matrices, H)
 
     def _send_points(self, points) -> None:
-        """The envelope points: per-pair couplings always; every other series unless lossless."""
+        """The envelope points: kept for the largest couplings; sent as every series unless lossless."""
         import rerun as rr
 
         if not len(points):
@@ -236,13 +233,13 @@ class RrdRecording:
         np.maximum(self._max_coupling, np.abs(points.coupling).max(axis=0), out=self._max_coupling)
         effective = series.effective(points)
         np.maximum(self._effective_max, effective.max(axis=0), out=self._effective_max)
-        for k, name in enumerate(self._pair_names):
-            send(ENTITY_COUPLING_PAIR.format(pair=name), points.coupling[:, k])
+        self._coupling_points.append((points.t, points.coupling))
         if self.lossless:
             return
-        for order, name in enumerate(("q", "qd", "qdd")):
-            send(f"{ENTITY_JOINTS}/{name}", points.joints[:, order * n:(order + 1) * n])
+        for name in ("q", "qd", "qdd"):
+            send(f"{ENTITY_JOINTS}/{name}", getattr(points, name))
         send(ENTITY_EFFECTIVE_INERTIA, effective)
+        send(ENTITY_COUPLING, points.coupling)
         columns = np.arange(n)
         for frame in self.frames:
             for i in range(n):
@@ -268,6 +265,23 @@ class RrdRecording:
         k[:, np.arange(self.robot.n), np.arange(self.robot.n)] = 0.0  # the diagonal (1) is no coupling
         self.rec.send_columns(ENTITY_COUPLING_MATRIX, indexes=[shown], columns=[tensor_column(k)], strict=True)
         self.drawing.send(self.rec, shown, traj.q[samples][keep])
+
+    def _send_largest(self) -> None:
+        """The largest couplings, one entity each (only they in the Overview's legend), from the envelope kept."""
+        import rerun as rr
+
+        if not self._coupling_points:
+            return
+        t = np.concatenate([t for t, _ in self._coupling_points])
+        values = np.concatenate([v for _, v in self._coupling_points])
+        self._coupling_points.clear()
+        index = rr.TimeColumn(TIMELINE, duration=durations(t))
+        colors = self.pair_colors()
+        for name in self.largest_couplings():
+            k = self._pair_names.index(name)
+            entity = ENTITY_COUPLING_LARGEST.format(pair=name)
+            self.rec.log(entity, rr.SeriesLines(names=[name], colors=[colors[k]]), static=True, strict=True)
+            self.rec.send_columns(entity, indexes=[index], columns=[scalar_column(values[:, k])], strict=True)
 
     def pair_colors(self) -> np.ndarray:
         """Colour of each coupling (i, j): :data:`PAIR_COLORS` in pair order (distinct, unlike mixed axis colours)."""
@@ -297,6 +311,7 @@ class RrdRecording:
 
         try:
             self._send_points(self.series.finish())
+            self._send_largest()
             for frame, (lo, hi) in self._heat_range.items():
                 if lo <= hi:
                     self.rec.log(f"{ENTITY_MATRIX.format(frame=frame)}/heatmap", rr.Tensor.from_fields(value_range=[lo, hi]),
@@ -416,8 +431,8 @@ def dashboard(robot: Robot, frames: Sequence[str], largest: Sequence[str], pairs
     panels = [effective(large, f"Effective inertia, motor side, axes {listing(large)} [{motor_unit}]")]
     if small:
         panels.append(effective(small, f"Effective inertia, motor side, axes {listing(small)} [{motor_unit}]"))
-    panels.append(rrb.TimeSeriesView(origin=ENTITY_COUPLING, name="Largest couplings k_ij = h_ij / sqrt(h_ii h_jj) [-]",
-                                     contents=[ENTITY_COUPLING_PAIR.format(pair=name) for name in largest]))
+    panels.append(rrb.TimeSeriesView(origin="/largest_couplings", name="Largest couplings k_ij = h_ij / sqrt(h_ii h_jj) [-]",
+                                     contents=[ENTITY_COUPLING_LARGEST.format(pair=name) for name in largest]))
     overview = rrb.Vertical(*panels, name=TAB_NAMES[0])
     if len(frames) == 1:
         matrix = matrix_view(robot, frames[0], name=TAB_NAMES[1], heat_range=(heat_range or {}).get(frames[0]))

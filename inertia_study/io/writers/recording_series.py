@@ -11,10 +11,11 @@ Two layouts (docs/recordings.md):
   than a bucket. About 20x smaller than ``lossless`` for 1 kHz data.
 * ``lossless``: every series at every sample, float64.
 
-:class:`RecordedSeries` computes the envelope points of a chunk once (the link frame's
-unique elements, the couplings and the joints); the frames and the effective inertia are
-those points times their constant scale, exactly the values the full-rate series would have
-at those samples.
+:class:`RecordedSeries` computes the envelope points of a chunk once (the link-frame
+matrix, the couplings and the joints); the other frames and the effective inertia are those
+points times their constant scale, exactly the values the full-rate series would have at
+those samples (a positive scale keeps the order of values, a negative one swaps minimum and
+maximum, which the envelope keeps in the order they occur).
 """
 
 from __future__ import annotations
@@ -23,15 +24,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from inertia_study.analysis.elements import coupling, frame_elements
+from inertia_study.analysis.elements import coupling
 from inertia_study.analysis.envelope import Envelope
 from inertia_study.model.drives import Frame
 from inertia_study.model.robot import Robot
 from inertia_study.trajectory.trajectory import Trajectory
 
 LAYOUTS = ("display", "lossless")
-DISPLAY_RATE = 25.0  # [Hz] envelope buckets per second of trajectory, and heatmaps and 3D robot at most
-DISPLAY_BUCKET = 1.0 / DISPLAY_RATE  # [s]
+DISPLAY_BUCKET = 0.05  # [s] envelope buckets: 40 points per second of trajectory, whatever its rate
+DISPLAY_RATE = 10.0  # [Hz] the heatmaps and the 3D robot (shown at the time cursor only), at most
 
 
 def check_layout(layout: str) -> str:
@@ -49,16 +50,18 @@ class DisplayPoints:
 
     Attributes:
         t: times [s] ``(p,)``, each the time of a trajectory sample.
-        link: the link frame's unique elements (:func:`frame_elements`, ``link``) ``(p, u)``.
+        link: the link-frame matrix, flattened row by row ``(p, n * n)``.
         coupling: ``k_ij``, i < j, ``(p, n (n - 1) / 2)``.
-        joints: ``q``, ``qd``, ``qdd`` side by side ``(p, 3 n)``.
+        q, qd, qdd: the joints ``(p, n)``.
 
     """
 
     t: np.ndarray
     link: np.ndarray
     coupling: np.ndarray
-    joints: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
 
     def __len__(self) -> int:
         return len(self.t)
@@ -68,7 +71,9 @@ class RecordedSeries:
     """The display envelopes of a study, chunk by chunk, shared by the MCAP and rerun writers.
 
     Call :meth:`points` with each study chunk (in order; a second call for the same chunk
-    returns the same points), then :meth:`finish` once for the last open bucket.
+    returns the same points), then :meth:`finish` once for the last open bucket. Each block
+    of series (H, the couplings, q, qd, qdd) has its own envelope on the same buckets, so
+    no chunk is copied into one wide array first.
     """
 
     def __init__(self, robot: Robot, trajectory: Trajectory, *, bucket: float = DISPLAY_BUCKET) -> None:
@@ -76,14 +81,8 @@ class RecordedSeries:
         self.robot = robot
         self.trajectory = trajectory
         self.bucket = bucket
-        rows, cols = frame_elements(n, "link")
-        self.unique = rows * n + cols  # into a flattened H
-        where = {(int(i), int(j)): k for k, (i, j) in enumerate(zip(rows, cols, strict=True))}
-        self.position = np.array([[where[min(i, j), max(i, j)] for j in range(n)] for i in range(n)])  # (n, n) -> unique
         t0 = float(trajectory.t[0])
-        pairs = n * (n - 1) // 2
-        self._envelope = Envelope(len(rows) + pairs + 3 * n, bucket, t0)
-        self._split = np.cumsum([len(rows), pairs])
+        self._envelopes = [Envelope(width, bucket, t0) for width in (n * n, n * (n - 1) // 2, n, n, n)]
         self._last: tuple[int, DisplayPoints] | None = None
         self.finished: DisplayPoints | None = None
 
@@ -92,26 +91,23 @@ class RecordedSeries:
         if self._last is not None and self._last[0] == samples.start:
             return self._last[1]
         traj = self.trajectory
-        flat = H.reshape(len(H), -1)
-        values = np.concatenate([flat[:, self.unique], coupling(H), traj.q[samples], traj.qd[samples],
-                                 traj.qdd[samples]], axis=1)
-        found = self._wrap(*self._envelope.add(traj.t[samples], values))
-        self._last = (samples.start, found)
-        return found
+        t = traj.t[samples]
+        blocks = (H.reshape(len(H), -1), coupling(H), traj.q[samples], traj.qd[samples], traj.qdd[samples])
+        found = [envelope.add(t, block) for envelope, block in zip(self._envelopes, blocks, strict=True)]
+        points = DisplayPoints(found[0][0], *(values for _, values in found))
+        self._last = (samples.start, points)
+        return points
 
     def finish(self) -> DisplayPoints:
         """The points of the last bucket (computed once)."""
         if self.finished is None:
-            self.finished = self._wrap(*self._envelope.finish())
+            found = [envelope.finish() for envelope in self._envelopes]
+            self.finished = DisplayPoints(found[0][0], *(values for _, values in found))
         return self.finished
 
-    def _wrap(self, t: np.ndarray, values: np.ndarray) -> DisplayPoints:
-        link, pairs, joints = np.split(values, self._split, axis=1)
-        return DisplayPoints(t=t, link=link, coupling=pairs, joints=joints)
-
     def frame(self, points: DisplayPoints, frame: str, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        """Elements ``(rows, cols)`` of ``frame`` at the points ``(p, len(rows))``: unique link elements times the scale."""
-        values = points.link[:, self.position[rows, cols]]
+        """Elements ``(rows, cols)`` of ``frame`` at the points ``(p, len(rows))``: link elements times the scale."""
+        values = points.link[:, rows * self.robot.n + cols]
         if Frame.parse(frame) is Frame.LINK:
             return values
         return values * self.robot.drives.scale(frame)[rows, cols]

@@ -193,6 +193,7 @@ class UrdfRobot:
         self.tree = rru.UrdfTree.from_file_path(self.source, entity_path_prefix=root.strip("/"))
         self.joints = {joint.name: joint for joint in self.tree.joints()}
         self.hidden = (f"{root}/{self.tree.name}/collision_geometries/**",)  # the visual meshes are shown
+        self._framed: set[str] = set()
 
     def log_static(self, rec) -> None:
         """Meshes and fixed transforms (``package://`` resolved via example-robot-data)."""
@@ -228,11 +229,13 @@ class UrdfRobot:
             u = np.asarray(joint.axis, dtype=float)
             translation, quaternion = joint_transforms(rotation, np.asarray(joint.origin_xyz), kind,
                                                        u / np.linalg.norm(u), q[:, axis])
-            count = len(q)
-            columns = rr.Transform3D.columns(translation=translation, quaternion=quaternion,
-                                             parent_frame=[joint.parent_link] * count,
-                                             child_frame=[joint.child_link] * count)
-            rec.send_columns(f"{self.root}/{TRANSFORMS}/{safe(name)}", indexes=[index], columns=columns, strict=True)
+            entity = f"{self.root}/{TRANSFORMS}/{safe(name)}"
+            if entity not in self._framed:  # the frames once, static: a string per row was most of the file
+                rec.log(entity, rr.Transform3D.from_fields(parent_frame=joint.parent_link, child_frame=joint.child_link),
+                        static=True, strict=True)
+                self._framed.add(entity)
+            columns = rr.Transform3D.columns(translation=translation, quaternion=quaternion)
+            rec.send_columns(entity, indexes=[index], columns=columns, strict=True)
 
 
 def reach(robot: Robot) -> float:
