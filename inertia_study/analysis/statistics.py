@@ -17,6 +17,7 @@ from inertia_study.dynamics.backends import DEFAULT_METHOD
 from inertia_study.dynamics.inertia import CHUNK_SIZE, iter_inertia
 from inertia_study.model.drives import Drives
 from inertia_study.model.robot import Robot
+from inertia_study.stages import stage
 from inertia_study.trajectory.trajectory import Trajectory
 
 ChunkSink = Callable[[slice, np.ndarray], None]
@@ -169,7 +170,8 @@ def study_inertia(
     """
     accumulator = ElementAccumulator(robot.n)
     for samples, H in iter_inertia(robot, trajectory.q, method=method, chunk_size=chunk_size):
-        accumulator.add(samples, H)
+        with stage("statistics"):
+            accumulator.add(samples, H)
         for sink in sinks:
             sink(samples, H)
     return accumulator.result()

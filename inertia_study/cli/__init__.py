@@ -22,6 +22,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # plain help: rich's formatter alone costs 0.1 s of every --help
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 

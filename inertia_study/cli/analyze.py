@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
-import numpy as np
 import typer
 
-from inertia_study.analysis.statistics import ElementStats, study_inertia
 from inertia_study.cli import app, user_errors, warn
 from inertia_study.cli.trajectory_options import (
     End,
@@ -23,10 +22,12 @@ from inertia_study.cli.trajectory_options import (
 )
 from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD
 from inertia_study.io.resources import DEFAULT_TRAJECTORY
-from inertia_study.io.tables import fmt, matrix_table, table
-from inertia_study.io.writers.outputs import check_output, write_text_atomic
-from inertia_study.model.drives import FRAMES
-from inertia_study.model.units import element_units
+from inertia_study.stages import stage
+
+if TYPE_CHECKING:  # numpy, numba and the rest load when a command runs, not for --help
+    import numpy as np
+
+    from inertia_study.analysis.statistics import ElementStats
 
 FRAME_MEANING = {
     "link": "link torque per link acceleration, H",
@@ -63,6 +64,8 @@ def analyze(
     lossless: Annotated[bool, typer.Option(
         help="Record every series at every sample (about 6 GB per hour at 1 kHz); by default the link-frame "
              "matrix is at every sample and the other series are min/max envelopes for display (docs/recordings.md).")] = False,
+    profile: Annotated[bool, typer.Option(
+        help="Print the time of every stage (read, derivatives, H, statistics, recordings) to stderr.")] = False,
     topic: Topic = None,
     fix: Fix = None,
     time: Time = "auto",
@@ -74,12 +77,27 @@ def analyze(
 
     Also the variation of each axis' effective inertia (min, max, max/min of the diagonal).
     """
+    if profile:
+        import time as clock
+
+        from inertia_study.stages import profiling
+
+        begin = clock.perf_counter()
+        with profiling() as stages:
+            ctx.invoke(analyze, ctx, **{**ctx.params, "profile": False})
+        print(profile_table(stages, clock.perf_counter() - begin), file=sys.stderr)
+        return
+    from inertia_study.analysis.statistics import study_inertia
+    from inertia_study.io.writers.outputs import check_output, write_text_atomic
+    from inertia_study.model.drives import FRAMES
+
     check_choice(frame, FRAMES, "--frame")
     check_choice(method, list(BACKENDS), "--method")
     if output is not None:
         check_output(output, force=True)
     options = trajectory_options(topic, fix, time, resample, start, end)
-    robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits)
+    with stage("read"):
+        robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits)
     recording = rrd or mcap  # the one the viewer opens
     if recording is None:
         if spawn:
@@ -103,6 +121,25 @@ def analyze(
         write_text_atomic(output, text + "\n")
 
 
+def profile_table(stages, wall: float) -> str:
+    """The stages of ``analyze --profile``: busy time, share of the wall time, calls.
+
+    ``read`` is the reading alone: the derivative estimation inside it is its own row.
+    Stages on other threads (compression, file writes) overlap the main thread's.
+    """
+    rows = []
+    seconds = dict(stages.seconds)
+    if "read" in seconds and "derivatives" in seconds:
+        seconds["read"] -= seconds["derivatives"]
+    for name, _, calls in stages.rows():
+        rows.append([name, f"{seconds[name]:.3f}", f"{100 * seconds[name] / wall:.0f} %", str(calls)])
+    rows.append(["wall (whole command)", f"{wall:.3f}", "100 %", ""])
+    from inertia_study.io.tables import table
+
+    note = "stages on other threads (MCAP compress, MCAP write, rrd write) overlap the others"
+    return "profile\n" + table(["stage", "busy [s]", "of wall", "calls"], rows) + f"\n{note}"
+
+
 def command_line(ctx: typer.Context) -> str:
     """The command with every option it ran with, as one shell line (for the recording's metadata)."""
     import shlex
@@ -124,6 +161,7 @@ def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: s
     MCAP times start at the trajectory's own time base (a recording's first stamp), else at
     the start of this run (``created_utc`` in the metadata, whole seconds).
     """
+    from inertia_study.analysis.statistics import study_inertia
     from inertia_study.io.writers.recordings import (
         check_recordings,
         open_recordings,
@@ -152,6 +190,8 @@ def matrix_list(values: np.ndarray) -> list[list[float]]:
 
 def summary(robot, trajectory, stats: ElementStats, method: str) -> dict:
     """The JSON object of ``analyze --json``."""
+    from inertia_study.model.units import element_units
+
     diagonal = stats.diagonal()
     out = {
         "robot": robot.name,
@@ -185,6 +225,9 @@ def summary(robot, trajectory, stats: ElementStats, method: str) -> dict:
 
 def report(robot, trajectory, stats: ElementStats) -> str:
     """The tables of ``analyze``."""
+    from inertia_study.io.tables import fmt, matrix_table, table
+    from inertia_study.model.units import element_units
+
     labels = [str(k + 1) for k in range(robot.n)]
     units = element_units(robot, stats.frame)
     unit_set = sorted({u for row in units for u in row})
@@ -221,6 +264,7 @@ def report(robot, trajectory, stats: ElementStats) -> str:
 def floating_report(robot, stats: ElementStats) -> list[str]:
     """The partitions of H for a floating base (Khalil, section 7)."""
     from inertia_study.analysis.floating import partitions
+    from inertia_study.io.tables import fmt, matrix_table
 
     b = robot.base_dofs
     mean, peak = partitions(stats.mean, b), partitions(stats.max_abs, b)
@@ -241,4 +285,6 @@ def floating_report(robot, stats: ElementStats) -> list[str]:
 
 def rectangle_table(values: np.ndarray, rows: list[str], columns: list[str]) -> str:
     """A matrix with row and column labels."""
+    from inertia_study.io.tables import fmt, table
+
     return table(["", *columns], [[rows[i], *(fmt(x) for x in values[i])] for i in range(len(rows))])

@@ -10,9 +10,8 @@ from __future__ import annotations
 import json
 from dataclasses import replace
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
-import numpy as np
 import typer
 
 from inertia_study.cli import app, user_errors, warn
@@ -28,9 +27,12 @@ from inertia_study.cli.trajectory_options import (
     trajectory_options,
 )
 from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD
-from inertia_study.io.readers.trajectories import TrajectoryOptions
 from inertia_study.io.resources import DEFAULT_TRAJECTORY
-from inertia_study.model.drives import FRAMES
+
+if TYPE_CHECKING:  # numpy and the readers load when a command runs, not for --help
+    from inertia_study.io.readers.trajectories import TrajectoryOptions
+
+TWO_PI = 6.283185307179586  # [rad/s per Hz]
 
 RobotOption = Annotated[str | None, typer.Option("--robot",
     help="Name in robots/, example-robot-data name, or .yaml/.urdf/.xml path (default: the program's or recording's robot, else rl15).")]
@@ -116,12 +118,12 @@ def export(
 
     check_choice(frame, EXPORT_FRAMES, "--frame")
     check_output(output, force=True)
-    check_request(2 * np.pi * bandwidth_hz, damping, controller)
+    check_request(TWO_PI * bandwidth_hz, damping, controller)
     reading = trajectory_options(topic, fix, time, resample, start, end)
     study = run_study(robot_spec, trajectory_file, drives, method, strict_limits, reading, needs_drives=frame == "motor",
                       torque_share=torque_share, coupling=coupling, budget=budget, budget_metric=budget_on,
                       nominal=nominal, blocks=blocks, reference=reference)
-    export = build_export(study, frame=frame, at=at, dt=dt, bandwidth=2 * np.pi * bandwidth_hz, damping=damping,
+    export = build_export(study, frame=frame, at=at, dt=dt, bandwidth=TWO_PI * bandwidth_hz, damping=damping,
                           controller=controller, mask=mask)
     write_model(output, export)
     print(f"wrote {output}: {export.n} axes, {export.frame} frame, model {export.models.exported} "
@@ -160,14 +162,15 @@ def report(
     """Coupling report: Table 1, Fig. 3-style plots, coupling flags, simplified-model errors, pole spread."""
     from inertia_study.control.tuning import check_request
     from inertia_study.io.writers.report import build_report, check_report_target, write_report
+    from inertia_study.model.drives import FRAMES
 
     check_choice(frame, FRAMES, "--frame")
     check_report_target(output)
-    check_request(2 * np.pi * bandwidth_hz, damping, controller)
+    check_request(TWO_PI * bandwidth_hz, damping, controller)
     reading = trajectory_options(topic, fix, time, resample, start, end)
     study = run_study(robot_spec, trajectory_file, drives, method, strict_limits, reading, torque_share=torque_share, coupling=coupling,
                       budget=budget, budget_metric=budget_on, nominal=nominal, blocks=blocks, reference=reference)
-    result = build_report(study, frame=frame, bandwidth=2 * np.pi * bandwidth_hz, damping=damping, controller=controller)
+    result = build_report(study, frame=frame, bandwidth=TWO_PI * bandwidth_hz, damping=damping, controller=controller)
     write_report(output, result)
     if json_out:
         print(json.dumps(result.summary, indent=1, allow_nan=False))

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
-import numpy as np
 import typer
 
 from inertia_study.cli import app, user_errors
@@ -22,7 +21,9 @@ from inertia_study.cli.trajectory_options import (
 )
 from inertia_study.errors import OutputError, ProgramError
 from inertia_study.io.resources import DEFAULT_ROBOT
-from inertia_study.io.tables import table
+
+if TYPE_CHECKING:  # numpy loads when a command runs, not for --help
+    import numpy as np
 
 trajectory_app = typer.Typer(
     help="Trajectory sources: generate one from a motion program, show what a file holds.",
@@ -47,6 +48,7 @@ def generate(
     """Run a motion program and write its trajectory (exact velocities and accelerations)."""
     from inertia_study.io.readers.program_yaml import read_program
     from inertia_study.io.readers.robots import load_robot
+    from inertia_study.io.tables import table
     from inertia_study.io.writers.trajectories import write_trajectory
     from inertia_study.trajectory.programs import generate_program
 
@@ -92,6 +94,8 @@ def axis_limits_for(path: Path, robot) -> tuple[np.ndarray, np.ndarray]:
     A program's own limits; for other files the robot's speed limits and no acceleration
     limits (NaN).
     """
+    import numpy as np
+
     from inertia_study.io.readers.program_yaml import is_program, read_program
     from inertia_study.trajectory.programs.limits import model_velocity_limits
 
@@ -103,11 +107,17 @@ def axis_limits_for(path: Path, robot) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _percent(value: float, limit: float) -> str:
+    import numpy as np
+
     return f"{100.0 * value / limit:.0f}%" if np.isfinite(limit) and limit > 0 else "-"
 
 
 def describe(robot, trajectory, velocity: np.ndarray, acceleration: np.ndarray) -> str:
     """The report of ``trajectory show``."""
+    import numpy as np
+
+    from inertia_study.io.tables import table
+
     steps = np.diff(trajectory.t)
     lines = [
         f"trajectory  {trajectory.source}",

@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from inertia_study.io.readers.trajectories import TrajectoryOptions
+if TYPE_CHECKING:  # the readers load numpy and more: imported when a command runs, not for --help
+    from inertia_study.io.readers.trajectories import TrajectoryOptions
 
 Topic = Annotated[str | None, typer.Option(help="MCAP: JointState topic (default: the only one).")]
 Fix = Annotated[list[str] | None, typer.Option(
@@ -43,6 +44,8 @@ def parse_fix(items: list[str] | None) -> dict[str, float]:
 def trajectory_options(topic: str | None, fix: list[str] | None, time: str, resample: float | None,
                        start: float | None, end: float | None) -> TrajectoryOptions:
     """Validate the options into a :class:`TrajectoryOptions`."""
+    from inertia_study.io.readers.trajectories import TrajectoryOptions
+
     if time not in TIME_CHOICES:
         raise typer.BadParameter(f"{time!r} is not one of {', '.join(TIME_CHOICES)}", param_hint="--time")
     if resample is not None and not resample > 0:

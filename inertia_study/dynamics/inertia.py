@@ -13,6 +13,7 @@ import numpy as np
 
 from inertia_study.dynamics.backends import DEFAULT_METHOD, make_backend
 from inertia_study.model.robot import Robot
+from inertia_study.stages import stage
 
 CHUNK_SIZE = 16384  # samples per chunk: 16384 x 6 x 6 doubles = 4.7 MB
 
@@ -32,8 +33,9 @@ def iter_inertia(
     for start in range(0, len(q), chunk_size):
         stop = min(start + chunk_size, len(q))
         H = buffer[: stop - start]
-        backend.compute(q[start:stop], H)
-        H[:, diagonal, diagonal] += reflected
+        with stage("H"):
+            backend.compute(q[start:stop], H)
+            H[:, diagonal, diagonal] += reflected
         yield slice(start, stop), H
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from inertia_study.errors import TrajectoryError
+from inertia_study.stages import stage
 
 DERIVATIVE_HALF_WIDTH = 3  # samples either side of the local fit (a 7-sample window)
 DERIVATIVE_DEGREE = 3  # cubic: exact for cubic motion, unbiased qdd for quadratic motion
@@ -203,14 +204,16 @@ def make_trajectory(
             raise TrajectoryError(f"{context}{name} of joint {joint_names[axis]!r} is not finite at sample {k}")
     how = "given"
     if qd is None:
-        qd, qdd_fit = local_polynomial_derivatives(t, q, half_width=half_width)
+        with stage("derivatives"):
+            qd, qdd_fit = local_polynomial_derivatives(t, q, half_width=half_width)
         how = f"derived: local cubic least-squares fit over {2 * half_width + 1} samples"
         if qdd is None:
             qdd = qdd_fit
         else:
             how = "qd " + how + "; qdd given"
     elif qdd is None:
-        qdd, _ = local_polynomial_derivatives(t, qd, half_width=half_width)
+        with stage("derivatives"):
+            qdd, _ = local_polynomial_derivatives(t, qd, half_width=half_width)
         how = f"qd given; qdd derived: local cubic least-squares fit of qd over {2 * half_width + 1} samples"
     return Trajectory(t=t, q=q, qd=qd, qdd=qdd, joint_names=tuple(joint_names), source=source, derivatives=how)
 

@@ -43,8 +43,9 @@ def configure_threads(threads: int | None = None) -> int:
     if _configured is not None and threads is None:
         return _configured
     import numba
+    from numba.core import config
 
-    count = max(1, min(threads or default_threads(), numba.config.NUMBA_NUM_THREADS))
+    count = max(1, min(threads or default_threads(), int(getattr(config, "NUMBA_NUM_THREADS"))))  # noqa: B009 (set at import)
     numba.set_num_threads(count)
     numba.set_parallel_chunksize(1)  # dynamic scheduling: one block (256 samples) at a time
     _configured = count

@@ -21,6 +21,7 @@ builds the next chunk; each chunk is flushed to the operating system once writte
 from __future__ import annotations
 
 import threading
+import time
 from collections import deque
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -70,6 +71,9 @@ class BulkMcapWriter:
 
     def __init__(self, stream: IO[bytes], *, level: int = ZSTD_LEVEL) -> None:
         require_tested_mcap()
+        from inertia_study.stages import current
+
+        self._stages = current()  # this writer's threads record their busy time there (analyze --profile)
         self._stream = stream
         self._position = 0
         self._level = level
@@ -203,15 +207,28 @@ class BulkMcapWriter:
         return self._submit(self._write_chunk, compressed, size, log_times, offsets, start, end)
 
     def _compress(self, parts: Sequence[np.ndarray], size: int) -> bytes:
+        if self._stages is None:
+            return self._compress_parts(parts, size)
+        with self._stages.time("MCAP compress"):
+            return self._compress_parts(parts, size)
+
+    def _compress_parts(self, parts: Sequence[np.ndarray], size: int) -> bytes:
         compressor = getattr(self._local, "compressor", None)
         if compressor is None:
             compressor = self._local.compressor = zstandard.ZstdCompressor(level=self._level, write_checksum=True)
         stream = compressor.compressobj(size=size)
         return b"".join([*(stream.compress(part.data.cast("B")) for part in parts), stream.flush()])
 
-    def _write_chunk(self, compressing: Future, size: int, log_times: np.ndarray, offsets: dict[int, np.ndarray],
+    def _write_chunk(self, compressing: Future, size: int, log_times, offsets: dict[int, np.ndarray],
                      start: int, end: int) -> None:
         compressed = compressing.result()
+        begin = time.perf_counter()
+        self._write_compressed(compressed, size, log_times, offsets, start, end)
+        if self._stages is not None:
+            self._stages.add("MCAP write", time.perf_counter() - begin)
+
+    def _write_compressed(self, compressed: bytes, size: int, log_times, offsets: dict[int, np.ndarray],
+                          start: int, end: int) -> None:
         chunk_start = self._position
         self._write(chunk_header(len(compressed), compression="zstd", start=start, end=end, uncompressed_size=size))
         self._write(compressed)

@@ -32,6 +32,7 @@ from inertia_study.io.writers.recording_topics import (
 )
 from inertia_study.model.drives import FRAMES, Frame
 from inertia_study.model.robot import Robot
+from inertia_study.stages import stage
 from inertia_study.trajectory.trajectory import Trajectory
 from inertia_study.version import __version__
 
@@ -163,7 +164,8 @@ class McapRecording:
     def __call__(self, samples: slice, H: np.ndarray) -> None:
         """Encode and queue the chunk ``samples`` with its link-frame matrices ``H`` ``(k, n, n)``."""
         try:
-            self._write(samples, H)
+            with stage("MCAP encode"):
+                self._write(samples, H)
         except OSError as err:
             raise write_error(self.path, err) from err
 
@@ -332,7 +334,9 @@ class DisplayMcapRecording:
     def __call__(self, samples: slice, H: np.ndarray) -> None:
         """Encode and queue the chunk ``samples`` with its link-frame matrices ``H`` ``(k, n, n)``."""
         try:
-            self._write(samples, H, self.series.points(samples, H))
+            points = self.series.points(samples, H)
+            with stage("MCAP encode"):
+                self._write(samples, H, points)
         except OSError as err:
             raise write_error(self.path, err) from err
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -37,6 +38,7 @@ from inertia_study.io.writers.rerun_robot import ENTITY_ROBOT, eye_controls, rob
 from inertia_study.model.drives import Frame
 from inertia_study.model.robot import Robot
 from inertia_study.model.units import element_units
+from inertia_study.stages import current, stage
 from inertia_study.trajectory.trajectory import Trajectory
 from inertia_study.version import __version__
 
@@ -91,6 +93,7 @@ class _Pump(threading.Thread):
         self.read_fd = read_fd
         self.stream = stream
         self.error: OSError | None = None
+        self.stages = current()
 
     def run(self) -> None:
         while True:
@@ -98,10 +101,13 @@ class _Pump(threading.Thread):
             if not data:
                 break
             if self.error is None:
+                begin = time.perf_counter()
                 try:
                     self.stream.write(data)
                 except OSError as err:
                     self.error = err
+                if self.stages is not None:
+                    self.stages.add("rrd write", time.perf_counter() - begin)
         os.close(self.read_fd)
 
 
@@ -186,10 +192,13 @@ class RrdRecording:
         """Send the chunk ``samples`` with its link-frame matrices ``H`` ``(k, n, n)``."""
         if self._pump.error is not None:
             raise write_error(self.path, self._pump.error)
-        self._send(samples, H)
+        self.series.points(samples, H)  # computed once for both writers ("envelopes")
+        with stage("rrd encode"):
+            self._send(samples, H)
         self._unflushed += samples.stop - samples.start
         if self._unflushed >= FLUSH_SAMPLES:
-            self.rec.flush()  # blocks until written to the pipe, i.e. until the disk takes it
+            with stage("rrd write"):
+                self.rec.flush()  # blocks until written to the pipe, i.e. until the disk takes it
             self._unflushed = 0
 
     def _send(self, samples: slice, H: np.ndarray) -> None:

@@ -28,6 +28,7 @@ from inertia_study.analysis.elements import coupling
 from inertia_study.analysis.envelope import Envelope
 from inertia_study.model.drives import Frame
 from inertia_study.model.robot import Robot
+from inertia_study.stages import stage
 from inertia_study.trajectory.trajectory import Trajectory
 
 LAYOUTS = ("display", "lossless")
@@ -92,8 +93,9 @@ class RecordedSeries:
             return self._last[1]
         traj = self.trajectory
         t = traj.t[samples]
-        blocks = (H.reshape(len(H), -1), coupling(H), traj.q[samples], traj.qd[samples], traj.qdd[samples])
-        found = [envelope.add(t, block) for envelope, block in zip(self._envelopes, blocks, strict=True)]
+        with stage("envelopes"):
+            blocks = (H.reshape(len(H), -1), coupling(H), traj.q[samples], traj.qd[samples], traj.qdd[samples])
+            found = [envelope.add(t, block) for envelope, block in zip(self._envelopes, blocks, strict=True)]
         points = DisplayPoints(found[0][0], *(values for _, values in found))
         self._last = (samples.start, points)
         return points

@@ -130,11 +130,13 @@ def open_recordings(robot: Robot, trajectory: Trajectory, *, mcap: Path | None =
     series = RecordedSeries(robot, trajectory)
     sinks: list = []
     try:
-        if mcap is not None:
-            kind = DisplayMcapRecording if layout == "display" else McapRecording
-            extra = {"series": series} if layout == "display" else {}
-            sinks.append(kind(mcap, robot, trajectory, metadata=metadata or {}, attachments=attachments,
-                              chunk_size=chunk_size, time_origin_ns=time_origin_ns, **extra))
+        if mcap is not None and layout == "display":
+            sinks.append(DisplayMcapRecording(mcap, robot, trajectory, series=series, metadata=metadata or {},
+                                              attachments=attachments, chunk_size=chunk_size,
+                                              time_origin_ns=time_origin_ns))
+        elif mcap is not None:
+            sinks.append(McapRecording(mcap, robot, trajectory, metadata=metadata or {}, attachments=attachments,
+                                       chunk_size=chunk_size, time_origin_ns=time_origin_ns))
         if rrd is not None:
             sinks.append(RrdRecording(rrd, robot, trajectory, frames=(frame,), properties=metadata or {},
                                       series=series, lossless=layout == "lossless"))
