@@ -1,10 +1,12 @@
-"""Speed and memory of the coupling study (two streaming passes) on a long RL15 trajectory.
+"""Speed and memory of the coupling study (two streaming passes) on a long RL15 trajectory, as ratios.
 
     .venv/bin/python benchmarks/bench_coupling.py [--hours 0.1] [--rate 1000]
 
 Prints samples per second of the whole coupling study (metrics and flags, then the five
 simplified models' torque errors and positive-definiteness checks, and the plot envelopes)
-with the peak resident memory, beside the plain statistics study for comparison. The
+with the peak resident memory, beside the plain statistics study and a Python loop over
+``pin.crba`` on the same samples, run in the same process: the target is a coupling study
+at least as fast per sample as the statistics pass (ratio >= 1 to ``study_inertia``). The
 trajectory is generated in memory (smooth sinusoids with exact derivatives).
 """
 
@@ -40,7 +42,20 @@ def timed(label: str, samples: int, func):
     result = func()
     elapsed = time.perf_counter() - start
     print(f"{label:<40} {samples / elapsed / 1e6:6.3f} M samples/s  ({elapsed:6.2f} s)  peak RSS {peak_rss_mb():7.0f} MB")
-    return result
+    return result, elapsed
+
+
+def pin_loop(robot, q: np.ndarray) -> None:
+    """``for qk in Q: out[k] = pin.crba(model, data, qk)`` over ``q`` (the reference)."""
+    import pinocchio as pin
+
+    from inertia_study.model.pinocchio_model import pinocchio_configuration
+
+    model, data = robot.model, robot.model.createData()
+    out = np.empty((1 << 16, robot.n, robot.n))
+    for a in range(0, len(q), len(out)):
+        for k, qk in enumerate(pinocchio_configuration(model, q[a:a + len(out)])):
+            out[k] = pin.crba(model, data, qk)
 
 
 def main() -> None:
@@ -54,8 +69,11 @@ def main() -> None:
     print(f"RL15, {samples} samples ({args.hours} h at {args.rate:g} Hz); trajectory arrays {4 * trajectory.q.nbytes / 1e6:.0f} MB")
     study_coupling(robot, sine_trajectory(robot, 2000, args.rate))  # load the compiled kernel
     print(f"{'start':<40} {'':>22}  {'':>10}  peak RSS {peak_rss_mb():7.0f} MB")
-    timed("statistics study (study_inertia)", samples, lambda: study_inertia(robot, trajectory))
-    study = timed("coupling study (2 passes, 5 models)", samples, lambda: study_coupling(robot, trajectory))
+    _, loop = timed("reference: Python loop over pin.crba", samples, lambda: pin_loop(robot, trajectory.q))
+    _, stats = timed("statistics study (study_inertia)", samples, lambda: study_inertia(robot, trajectory))
+    study, coupling = timed("coupling study (2 passes, 5 models)", samples, lambda: study_coupling(robot, trajectory))
+    print(f"coupling study: {loop / coupling:.2f}x the pin.crba loop, {stats / coupling:.2f}x the statistics study "
+          f"(target >= 1); statistics study {loop / stats:.2f}x the loop")
     print(f"recommended: {study.model(study.recommended).label}")
 
 

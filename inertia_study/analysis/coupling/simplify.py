@@ -266,14 +266,32 @@ class ModelErrorAccumulator:
         a = self.qdd[samples]
         tau = np.einsum("kij,kj->ki", H, a)
         for m, simplified in enumerate(self.models):
-            Hs = simplified.apply(H)
-            e = np.einsum("kij,kj->ki", Hs, a) - tau
+            e, ok = self._error(simplified, H, a, tau)
             self._add_error(m, samples.start, e)
-            bad = np.flatnonzero(~positive_definite(Hs, diagonal=simplified.diagonal))
+            bad = np.flatnonzero(~ok)
             self.failures[m] += bad.size
             if bad.size and self.first[m] is None:
                 self.first[m] = int(bad[0]) + samples.start
         self.count += len(H)
+
+    @staticmethod
+    def _error(simplified: SimplifiedModel, H: np.ndarray, a: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(H_s a - H a, H_s positive definite)`` per sample, without building ``H_s`` where its form allows.
+
+        The same numbers as ``einsum(H_s, a) - tau``: a diagonal ``H_s`` times ``a`` is
+        ``diag(H_s) * a`` exactly (the other terms of each sum are zeros); ``H_s = H`` gives
+        zero; a constant diagonal is positive definite at every sample or at none.
+        """
+        if simplified.constant is not None:
+            ok = np.full(len(H), bool(np.all(simplified.constant > 0)))
+            return simplified.constant * a - tau, ok
+        if simplified.diagonal:
+            diagonal = np.diagonal(H, axis1=1, axis2=2)
+            return diagonal * a - tau, (diagonal > 0).all(axis=1)
+        if simplified.mask.all():
+            return np.zeros_like(tau), positive_definite(H)
+        Hs = simplified.apply(H)
+        return np.einsum("kij,kj->ki", Hs, a) - tau, positive_definite(Hs)
 
     def _add_error(self, m: int, start: int, e: np.ndarray) -> None:
         self.sumsq[m] += np.einsum("ki,ki->i", e, e)
