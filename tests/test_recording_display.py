@@ -182,3 +182,14 @@ def layout_robot():
     from inertia_study.io.readers.robots import load_robot
 
     return load_robot("rl15")
+
+
+def test_a_recorded_trajectory_keeps_its_own_time_base(tmp_path):
+    source, out = tmp_path / "source.mcap", tmp_path / "out.mcap"
+    assert run("trajectory", "generate", "trajectories/rl15-workspace.yaml", "-o", source).exit_code == 0
+    assert run("analyze", "--trajectory", source, "--mcap", out).exit_code == 0
+    with open(source, "rb") as handle:
+        first = make_reader(handle).get_summary().statistics.message_start_time
+    topics, metadata, _ = read(out)
+    assert int(metadata["time_origin_ns"]) == first
+    assert topics["/inertia/link"]["time"][0] == first

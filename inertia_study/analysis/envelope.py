@@ -23,12 +23,23 @@ from numba import njit
 
 
 @njit(cache=True)
-def _fold(t, values, t0, bucket, state_bucket, state_first, state_last, lo, hi, lo_at, hi_at, count,
-          out_t, out_v):
-    """Fold a chunk into the open bucket; write the points of closed buckets; return how many."""
-    m = values.shape[1]
+def _fold(t, values, columns, pairs, t0, bucket, state_bucket, state_first, state_last, lo, hi, lo_at, hi_at, count,
+          row, out_t, out_v):
+    """Fold a chunk into the open bucket; write the points of closed buckets; return how many.
+
+    The series are ``values[:, columns]``, or with ``pairs`` ``(m, 3)`` (element, diagonal i,
+    diagonal j of a flattened matrix) the couplings ``v / (sqrt(v_ii) * sqrt(v_jj))``,
+    computed here as :func:`inertia_study.analysis.elements.coupling` does (the same numbers).
+    """
+    m = lo.shape[0]
     points = 0
     for s in range(t.shape[0]):
+        if pairs.shape[0]:
+            for j in range(m):
+                row[j] = values[s, pairs[j, 0]] / (np.sqrt(values[s, pairs[j, 1]]) * np.sqrt(values[s, pairs[j, 2]]))
+        else:
+            for j in range(m):
+                row[j] = values[s, columns[j]]
         b = np.floor((t[s] - t0) / bucket)
         if count[0] > 0 and b != state_bucket[0]:
             points = _emit(state_first[0], state_last[0], lo, hi, lo_at, hi_at, count[0], out_t, out_v, points)
@@ -37,13 +48,13 @@ def _fold(t, values, t0, bucket, state_bucket, state_first, state_last, lo, hi, 
             state_bucket[0] = b
             state_first[0] = t[s]
             for j in range(m):
-                lo[j] = values[s, j]
-                hi[j] = values[s, j]
+                lo[j] = row[j]
+                hi[j] = row[j]
                 lo_at[j] = 0
                 hi_at[j] = 0
         else:
             for j in range(m):
-                v = values[s, j]
+                v = row[j]
                 if v < lo[j]:
                     lo[j] = v
                     lo_at[j] = count[0]
@@ -79,14 +90,21 @@ class Envelope:
     """The streaming min/max envelope of ``m`` series sharing one time axis.
 
     Args:
-        m: number of series (columns of the values).
+        m: number of series.
         bucket: bucket width [s].
         t0: start of the first bucket [s] (the trajectory's first time).
+        columns: the columns of the values that are the series (default: the first ``m``).
+        pairs: instead, ``(m, 3)`` column indices ``(ij, ii, jj)`` of flattened symmetric
+            matrices: the series are their couplings ``h_ij / sqrt(h_ii h_jj)``.
 
     """
 
-    def __init__(self, m: int, bucket: float, t0: float) -> None:
+    def __init__(self, m: int, bucket: float, t0: float, *, columns: np.ndarray | None = None,
+                 pairs: np.ndarray | None = None) -> None:
         self.m = m
+        self._columns = np.arange(m, dtype=np.int64) if columns is None else np.asarray(columns, dtype=np.int64)
+        self._pairs = np.zeros((0, 3), dtype=np.int64) if pairs is None else np.asarray(pairs, dtype=np.int64)
+        self._row = np.zeros(m)
         self.bucket = float(bucket)
         self.t0 = float(t0)
         self._bucket = np.zeros(1)
@@ -109,8 +127,8 @@ class Envelope:
         out_t = np.empty(k + 2)
         out_v = np.empty((k + 2, self.m))
         points = _fold(np.ascontiguousarray(t, dtype=np.float64), np.ascontiguousarray(values, dtype=np.float64),
-                       self.t0, self.bucket, self._bucket, self._first, self._last, self._lo, self._hi,
-                       self._lo_at, self._hi_at, self._count, out_t, out_v)
+                       self._columns, self._pairs, self.t0, self.bucket, self._bucket, self._first, self._last,
+                       self._lo, self._hi, self._lo_at, self._hi_at, self._count, self._row, out_t, out_v)
         return out_t[:points], out_v[:points]
 
     def finish(self) -> tuple[np.ndarray, np.ndarray]:

@@ -212,19 +212,21 @@ class RrdRecording:
 
         points = self.series.points(samples, H)
         self._send_points(points)
+        if not self.lossless:  # the heatmaps need the matrices at their display samples only
+            self._send_display(samples, None, H)
+            return
         matrices = {frame: H if frame == "link" else H * self._scales[frame] for frame in self.frames}
-        if self.lossless:
-            index = rr.TimeColumn(TIMELINE, duration=durations(traj.t[samples]))
-            for name in ("q", "qd", "qdd"):
-                send(f"{ENTITY_JOINTS}/{name}", getattr(traj, name)[samples], index)
-            diagonal = np.arange(n)
-            send(ENTITY_EFFECTIVE_INERTIA, H[:, diagonal, diagonal] * self._motor[diagonal, diagonal], index)
-            k_values = coupling(H)
-            np.maximum(self._max_coupling, np.abs(k_values).max(axis=0), out=self._max_coupling)
-            send(ENTITY_COUPLING, k_values, index)
-            for frame, matrix in matrices.items():
-                for i in range(n):
-                    send(f"{ENTITY_MATRIX.format(frame=frame)}/row_{i + 1}", matrix[:, i, :], index)
+        index = rr.TimeColumn(TIMELINE, duration=durations(traj.t[samples]))
+        for name in ("q", "qd", "qdd"):
+            send(f"{ENTITY_JOINTS}/{name}", getattr(traj, name)[samples], index)
+        diagonal = np.arange(n)
+        send(ENTITY_EFFECTIVE_INERTIA, H[:, diagonal, diagonal] * self._motor[diagonal, diagonal], index)
+        k_values = coupling(H)
+        np.maximum(self._max_coupling, np.abs(k_values).max(axis=0), out=self._max_coupling)
+        send(ENTITY_COUPLING, k_values, index)
+        for frame, matrix in matrices.items():
+            for i in range(n):
+                send(f"{ENTITY_MATRIX.format(frame=frame)}/row_{i + 1}", matrix[:, i, :], index)
         self._send_display(samples, matrices, H)
 
     def _send_points(self, points) -> None:
@@ -254,8 +256,11 @@ class RrdRecording:
             for i in range(n):
                 send(f"{ENTITY_MATRIX.format(frame=frame)}/row_{i + 1}", series.frame(points, frame, np.full(n, i), columns))
 
-    def _send_display(self, samples: slice, matrices: dict[str, np.ndarray], H: np.ndarray) -> None:
-        """The heatmaps (the matrix, and |k_ij|) and the robot's joints at the samples opening a new display slot."""
+    def _send_display(self, samples: slice, matrices: dict[str, np.ndarray] | None, H: np.ndarray) -> None:
+        """The heatmaps (the matrix, and |k_ij|) and the robot's joints at the samples opening a new display slot.
+
+        ``matrices`` are the chunk's matrices in each frame, or ``None`` to compute them at those samples only.
+        """
         import rerun as rr
 
         traj = self.trajectory
@@ -263,13 +268,20 @@ class RrdRecording:
         keep = display_samples(t, float(traj.t[0]), self._last_slot)
         if not len(keep):
             return
+        if matrices is None:
+            shown_H = H[keep]
+            matrices = {frame: shown_H if frame == "link" else shown_H * self._scales[frame] for frame in self.frames}
+            keep_in = np.arange(len(keep))
+        else:
+            keep_in = keep
         self._last_slot = float(np.floor((t[keep[-1]] - traj.t[0]) * DISPLAY_RATE))
         shown = rr.TimeColumn(TIMELINE, duration=durations(t[keep]))
         for frame, matrix in matrices.items():
+            shown_matrix = matrix[keep_in]
             self.rec.send_columns(f"{ENTITY_MATRIX.format(frame=frame)}/heatmap", indexes=[shown],
-                                  columns=[tensor_column(matrix[keep])], strict=True)
+                                  columns=[tensor_column(shown_matrix)], strict=True)
             span = self._heat_range[frame]
-            span[0], span[1] = min(span[0], float(matrix[keep].min())), max(span[1], float(matrix[keep].max()))
+            span[0], span[1] = min(span[0], float(shown_matrix.min())), max(span[1], float(shown_matrix.max()))
         k = np.abs(coupling_matrix(H[keep]))
         k[:, np.arange(self.robot.n), np.arange(self.robot.n)] = 0.0  # the diagonal (1) is no coupling
         self.rec.send_columns(ENTITY_COUPLING_MATRIX, indexes=[shown], columns=[tensor_column(k)], strict=True)

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from inertia_study.analysis.elements import coupling
+from inertia_study.analysis.elements import coupling_pairs, frame_elements
 from inertia_study.analysis.envelope import Envelope
 from inertia_study.model.drives import Frame
 from inertia_study.model.robot import Robot
@@ -51,7 +51,7 @@ class DisplayPoints:
 
     Attributes:
         t: times [s] ``(p,)``, each the time of a trajectory sample.
-        link: the link-frame matrix, flattened row by row ``(p, n * n)``.
+        link: the link frame's unique elements (upper triangle, row by row) ``(p, n (n + 1) / 2)``.
         coupling: ``k_ij``, i < j, ``(p, n (n - 1) / 2)``.
         q, qd, qdd: the joints ``(p, n)``.
 
@@ -83,7 +83,14 @@ class RecordedSeries:
         self.trajectory = trajectory
         self.bucket = bucket
         t0 = float(trajectory.t[0])
-        self._envelopes = [Envelope(width, bucket, t0) for width in (n * n, n * (n - 1) // 2, n, n, n)]
+        rows, cols = frame_elements(n, "link")
+        self._unique = rows * n + cols  # the link frame's unique elements, into a flattened H
+        where = {(int(i), int(j)): k for k, (i, j) in enumerate(zip(rows, cols, strict=True))}
+        self._position = np.array([[where[min(i, j), max(i, j)] for j in range(n)] for i in range(n)])
+        i, j = coupling_pairs(n)
+        pairs = np.column_stack([i * n + j, i * (n + 1), j * (n + 1)])
+        self._envelopes = [Envelope(len(rows), bucket, t0, columns=self._unique),
+                           Envelope(len(pairs), bucket, t0, pairs=pairs), *(Envelope(n, bucket, t0) for _ in range(3))]
         self._last: tuple[int, DisplayPoints] | None = None
         self.finished: DisplayPoints | None = None
 
@@ -94,7 +101,8 @@ class RecordedSeries:
         traj = self.trajectory
         t = traj.t[samples]
         with stage("envelopes"):
-            blocks = (H.reshape(len(H), -1), coupling(H), traj.q[samples], traj.qd[samples], traj.qdd[samples])
+            flat = H.reshape(len(H), -1)
+            blocks = (flat, flat, traj.q[samples], traj.qd[samples], traj.qdd[samples])
             found = [envelope.add(t, block) for envelope, block in zip(self._envelopes, blocks, strict=True)]
         points = DisplayPoints(found[0][0], *(values for _, values in found))
         self._last = (samples.start, points)
@@ -109,7 +117,7 @@ class RecordedSeries:
 
     def frame(self, points: DisplayPoints, frame: str, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """Elements ``(rows, cols)`` of ``frame`` at the points ``(p, len(rows))``: link elements times the scale."""
-        values = points.link[:, rows * self.robot.n + cols]
+        values = points.link[:, self._position[rows, cols]]
         if Frame.parse(frame) is Frame.LINK:
             return values
         return values * self.robot.drives.scale(frame)[rows, cols]
