@@ -23,20 +23,23 @@ from numba import njit
 
 
 @njit(cache=True)
-def _fold(t, values, columns, pairs, t0, bucket, state_bucket, state_first, state_last, lo, hi, lo_at, hi_at, count,
-          row, out_t, out_v):
+def _fold(t, values, columns, pairs, roots, t0, bucket, state_bucket, state_first, state_last, lo, hi, lo_at, hi_at,
+          count, row, root, out_t, out_v):
     """Fold a chunk into the open bucket; write the points of closed buckets; return how many.
 
-    The series are ``values[:, columns]``, or with ``pairs`` ``(m, 3)`` (element, diagonal i,
-    diagonal j of a flattened matrix) the couplings ``v / (sqrt(v_ii) * sqrt(v_jj))``,
-    computed here as :func:`inertia_study.analysis.elements.coupling` does (the same numbers).
+    The series are ``values[:, columns]``, or with ``pairs`` ``(m, 3)`` (element ij of a
+    flattened matrix, and i, j) the couplings ``v_ij / (sqrt(v_ii) * sqrt(v_jj))``, the square
+    roots of the diagonal elements ``roots`` taken once per sample, as
+    :func:`inertia_study.analysis.elements.coupling` does (the same numbers).
     """
     m = lo.shape[0]
     points = 0
     for s in range(t.shape[0]):
         if pairs.shape[0]:
+            for d in range(roots.shape[0]):
+                root[d] = np.sqrt(values[s, roots[d]])
             for j in range(m):
-                row[j] = values[s, pairs[j, 0]] / (np.sqrt(values[s, pairs[j, 1]]) * np.sqrt(values[s, pairs[j, 2]]))
+                row[j] = values[s, pairs[j, 0]] / (root[pairs[j, 1]] * root[pairs[j, 2]])
         else:
             for j in range(m):
                 row[j] = values[s, columns[j]]
@@ -94,14 +97,18 @@ class Envelope:
         bucket: bucket width [s].
         t0: start of the first bucket [s] (the trajectory's first time).
         columns: the columns of the values that are the series (default: the first ``m``).
-        pairs: instead, ``(m, 3)`` column indices ``(ij, ii, jj)`` of flattened symmetric
-            matrices: the series are their couplings ``h_ij / sqrt(h_ii h_jj)``.
+        pairs: instead, ``(m, 3)`` indices ``(ij, i, j)``: the series are the couplings
+            ``h_ij / (sqrt(h_ii) sqrt(h_jj))`` of flattened symmetric matrices, column ``ij``,
+            diagonal columns ``roots[i]`` and ``roots[j]``.
+        roots: the diagonal columns of those matrices.
 
     """
 
     def __init__(self, m: int, bucket: float, t0: float, *, columns: np.ndarray | None = None,
-                 pairs: np.ndarray | None = None) -> None:
+                 pairs: np.ndarray | None = None, roots: np.ndarray | None = None) -> None:
         self.m = m
+        self._roots = np.zeros(0, dtype=np.int64) if roots is None else np.asarray(roots, dtype=np.int64)
+        self._root = np.zeros(len(self._roots))
         self._columns = np.arange(m, dtype=np.int64) if columns is None else np.asarray(columns, dtype=np.int64)
         self._pairs = np.zeros((0, 3), dtype=np.int64) if pairs is None else np.asarray(pairs, dtype=np.int64)
         self._row = np.zeros(m)
@@ -127,8 +134,9 @@ class Envelope:
         out_t = np.empty(k + 2)
         out_v = np.empty((k + 2, self.m))
         points = _fold(np.ascontiguousarray(t, dtype=np.float64), np.ascontiguousarray(values, dtype=np.float64),
-                       self._columns, self._pairs, self.t0, self.bucket, self._bucket, self._first, self._last,
-                       self._lo, self._hi, self._lo_at, self._hi_at, self._count, self._row, out_t, out_v)
+                       self._columns, self._pairs, self._roots, self.t0, self.bucket, self._bucket, self._first,
+                       self._last, self._lo, self._hi, self._lo_at, self._hi_at, self._count, self._row, self._root,
+                       out_t, out_v)
         return out_t[:points], out_v[:points]
 
     def finish(self) -> tuple[np.ndarray, np.ndarray]:

@@ -88,9 +88,10 @@ class RecordedSeries:
         where = {(int(i), int(j)): k for k, (i, j) in enumerate(zip(rows, cols, strict=True))}
         self._position = np.array([[where[min(i, j), max(i, j)] for j in range(n)] for i in range(n)])
         i, j = coupling_pairs(n)
-        pairs = np.column_stack([i * n + j, i * (n + 1), j * (n + 1)])
+        pairs = np.column_stack([i * n + j, i, j])
         self._envelopes = [Envelope(len(rows), bucket, t0, columns=self._unique),
-                           Envelope(len(pairs), bucket, t0, pairs=pairs), *(Envelope(n, bucket, t0) for _ in range(3))]
+                           Envelope(len(pairs), bucket, t0, pairs=pairs, roots=np.arange(n) * (n + 1)),
+                           *(Envelope(n, bucket, t0) for _ in range(3))]
         self._last: tuple[int, DisplayPoints] | None = None
         self.finished: DisplayPoints | None = None
 
