@@ -287,7 +287,7 @@ class ModelErrorAccumulator:
             return simplified.constant * a - tau, ok
         if simplified.diagonal:
             diagonal = np.diagonal(H, axis1=1, axis2=2)
-            return diagonal * a - tau, (diagonal > 0).all(axis=1)
+            return diagonal * a - tau, np.asarray((diagonal > 0).all(axis=1))
         if simplified.mask.all():
             return np.zeros_like(tau), positive_definite(H)
         Hs = simplified.apply(H)

@@ -8,13 +8,18 @@ one chunk, whatever the trajectory length), on the duration timeline :data:`TIME
 * ``/effective_inertia``: motor-side effective inertia per axis.
 * ``/matrix/<frame>/row_<i>``: row i of the matrix in each recorded frame, series
   ``h_i_1 ... h_i_n``; ``/matrix/<frame>/heatmap``: the matrix as a tensor.
-* ``/coupling/k_<i>_<j>``: the normalised couplings (link-side H).
+* ``/coupling``: the normalised couplings ``k_i_j`` (link-side H); ``/largest_couplings/k_i_j``:
+  the four largest, one entity each, sent when the study ends (when they are known).
+* ``/coupling_matrix``: ``|k_ij|`` as a tensor on the fixed range 0..1; ``/colour_scale/...``:
+  the heatmaps' colour-scale bars.
 * ``/robot``: the robot in 3D (:mod:`inertia_study.io.writers.rerun_robot`).
 
-Every sample is in the scalar series; the heatmap tensors and the 3D robot, which the viewer
-only shows at the time cursor, are sent at most :data:`DISPLAY_RATE` times per second of
+The scalar series hold every sample (``lossless``) or the min/max envelope points of
+:class:`~inertia_study.io.writers.recording_series.RecordedSeries` (the display layout, the
+same points as the MCAP file's); the heatmap tensors and the 3D robot, which the viewer only
+shows at the time cursor, are sent at most :data:`DISPLAY_RATE` times per second of
 trajectory. Axis i has one colour everywhere (its joint series, its effective inertia,
-column i of every matrix row, its links in 3D).
+column i of every matrix row, its links in 3D); the couplings take distinct colours.
 
 The rerun SDK writes the file through a pipe that this module drains into a partial file,
 so a full disk is an error here (rerun's own file sink blocks forever on one) and the file
