@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 from typing import Annotated
 
@@ -43,6 +44,7 @@ from inertia_study.io.tables import ZERO, fmt, matrix_table, table
 from inertia_study.io.writers.outputs import check_output, write_text_atomic
 from inertia_study.model.drives import FRAMES
 from inertia_study.model.units import element_units
+from inertia_study.stages import stage
 
 FRAME_MEANING = {
     "link": "link torque per link acceleration, H",
@@ -80,6 +82,11 @@ def analyze(
         help="Also the operational-space inertia at the tool, Lambda = (J H^-1 J^T)^-1, and its 3x3 translational block.")] = False,
     tool_frame: Annotated[str | None, typer.Option(
         help="Tool frame for --cartesian (default: the last joint's child body).")] = None,
+    lossless: Annotated[bool, typer.Option(
+        help="Record every series at every sample (about 6 GB per hour at 1 kHz); by default the link-frame "
+             "matrix is at every sample and the other series are min/max envelopes for display (docs/recordings.md).")] = False,
+    profile: Annotated[bool, typer.Option(
+        help="Print the time of every stage (read, derivatives, H, statistics, recordings) to stderr.")] = False,
     topic: Topic = None,
     fix: Fix = None,
     time: Time = "auto",
@@ -100,6 +107,16 @@ def analyze(
     Also the variation of each axis' effective inertia (min, max, max/min of the diagonal), the
     joint torques with their parts and the drive check of every axis (docs/torques.md).
     """
+    if profile:
+        import time as clock
+
+        from inertia_study.stages import profiling
+
+        begin = clock.perf_counter()
+        with profiling() as stages:
+            ctx.invoke(analyze, ctx, **{**ctx.params, "profile": False})
+        print(profile_table(stages, clock.perf_counter() - begin), file=sys.stderr)
+        return
     from inertia_study.analysis.torques import TorqueSink
 
     check_choice(frame, FRAMES, "--frame")
@@ -111,8 +128,9 @@ def analyze(
     loads = loads_of(gravity, wrench, wrench_frame, coulomb_speed)
     if tool_frame is not None and not cartesian:
         raise typer.BadParameter("needs --cartesian", param_hint="--tool-frame")
-    base_robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits,
-                                         base=base)
+    with stage("read"):
+        base_robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits,
+                                             base=base)
     robot, carried = payload_robot(base_robot, payload, payload_frame, payload_sweep)
     # a floating base gets no torques unless loads ask for them (then TorqueModel refuses them)
     torque_sink = TorqueSink(robot, trajectory, loads) if loads is not None or not robot.base_dofs else None
@@ -130,7 +148,8 @@ def analyze(
             link_stats = study_inertia(robot, trajectory, method=method, sinks=sinks)
         else:
             link_stats = record_study(robot, trajectory, trajectory_file, drives, frame=frame, method=method, mcap=mcap,
-                                      rrd=rrd, force=force, command=command_line(ctx), sinks=sinks)
+                                      rrd=rrd, force=force, command=command_line(ctx), sinks=sinks,
+                                      layout="lossless" if lossless else "display")
     if recording is not None:
         from inertia_study.io.writers.foxglove_layout import layout_path
 
@@ -186,6 +205,25 @@ def chunk_counter(advance):
     return sink
 
 
+def profile_table(stages, wall: float) -> str:
+    """The stages of ``analyze --profile``: busy time, share of the wall time, calls.
+
+    ``read`` is the reading alone: the derivative estimation inside it is its own row.
+    Stages on other threads (compression, file writes) overlap the main thread's.
+    """
+    rows = []
+    seconds = dict(stages.seconds)
+    if "read" in seconds and "derivatives" in seconds:
+        seconds["read"] -= seconds["derivatives"]
+    for name, _, calls in stages.rows():
+        rows.append([name, f"{seconds[name]:.3f}", f"{100 * seconds[name] / wall:.0f} %", str(calls)])
+    rows.append(["wall (whole command)", f"{wall:.3f}", "100 %", ""])
+    from inertia_study.io.tables import table
+
+    note = "stages on other threads (MCAP compress, MCAP write, rrd write) overlap the others"
+    return "profile\n" + table(["stage", "busy [s]", "of wall", "calls"], rows) + f"\n{note}"
+
+
 def command_line(ctx: typer.Context) -> str:
     """The command with every option it ran with, as one shell line (for the recording's metadata)."""
     import shlex
@@ -205,8 +243,13 @@ def command_line(ctx: typer.Context) -> str:
 
 
 def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: str, method: str,
-                 mcap: Path | None, rrd: Path | None, force: bool, command: str, sinks=()) -> ElementStats:
-    """The study with its recordings written by the study's sinks (and ``sinks``, called first)."""
+                 mcap: Path | None, rrd: Path | None, force: bool, command: str, sinks=(),
+                 layout: str = "display") -> ElementStats:
+    """The study with its recordings written by the study's sinks (and ``sinks``, called first).
+
+    MCAP times start at the trajectory's own time base (a recording's first stamp), else at
+    the start of this run (``created_utc`` in the metadata, whole seconds).
+    """
     from inertia_study.io.writers.recordings import (
         check_recordings,
         open_recordings,
@@ -217,8 +260,14 @@ def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: s
     check_recordings(mcap=mcap, rrd=rrd, inputs=[path, drives, robot.source], force=force)
     metadata = run_metadata(robot, trajectory, trajectory_path=path, frame=frame, method=method,
                             frame_meanings=FRAME_MEANING, command_line=command)
+    origin = trajectory.start_time_ns
+    if origin is None:
+        from datetime import datetime
+
+        origin = int(datetime.fromisoformat(metadata["created_utc"]).timestamp()) * 1_000_000_000
     with open_recordings(robot, trajectory, mcap=mcap, rrd=rrd, frame=frame, metadata=metadata,
-                         attachments=recording_attachments(robot, path)) as writers:
+                         attachments=recording_attachments(robot, path), layout=layout,
+                         time_origin_ns=origin) as writers:
         return study_inertia(robot, trajectory, method=method, sinks=[*sinks, *writers])
 
 
@@ -307,6 +356,7 @@ def report(robot, trajectory, stats: ElementStats, header: list[str] | None = No
 def floating_report(robot, stats: ElementStats) -> list[str]:
     """The partitions of H for a floating base (Khalil, section 7)."""
     from inertia_study.analysis.floating import partitions
+    from inertia_study.io.tables import fmt, matrix_table
 
     b = robot.base_dofs
     mean, peak = partitions(stats.mean, b), partitions(stats.max_abs, b)
@@ -327,6 +377,8 @@ def floating_report(robot, stats: ElementStats) -> list[str]:
 
 def rectangle_table(values: np.ndarray, rows: list[str], columns: list[str]) -> str:
     """A matrix with row and column labels."""
+    from inertia_study.io.tables import fmt, table
+
     return table(["", *columns], [[rows[i], *(fmt(x) for x in values[i])] for i in range(len(rows))])
 
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from inertia_study.dynamics.backends import DEFAULT_METHOD, make_backend
 from inertia_study.model.robot import Robot
+from inertia_study.stages import stage
 
 CHUNK_SIZE = 16384  # samples per chunk: 16384 x 6 x 6 doubles = 4.7 MB
 
@@ -31,7 +32,9 @@ def iter_inertia(
     buffer = np.empty((min(chunk_size, len(q)), robot.n, robot.n))
     for start in range(0, len(q), chunk_size):
         stop = min(start + chunk_size, len(q))
-        yield slice(start, stop), evaluate(q[start:stop], buffer[: stop - start])
+        with stage("H"):
+            H = evaluate(q[start:stop], buffer[: stop - start])
+        yield slice(start, stop), H
 
 
 def inertia_function(robot: Robot, *, method: str = DEFAULT_METHOD) -> InertiaFunction:

@@ -1,0 +1,129 @@
+"""What the recordings store at which rate, computed once per study chunk for both writers.
+
+Two layouts (docs/recordings.md):
+
+* ``display`` (the default): the link-frame matrix H at full rate in float64, which is
+  lossless for every frame (each frame is H times a constant matrix, ``frame_scale`` in the
+  metadata, and ``H * scale`` is what the tool computes); every other series (q, qd, qdd,
+  the paper and motor frames, the effective inertia, the couplings) as its min/max envelope
+  over :data:`DISPLAY_BUCKET` buckets (:mod:`inertia_study.analysis.envelope`): every value
+  plotted is one the series takes, every bucket's extremes are there, times shift by less
+  than a bucket. About 20x smaller than ``lossless`` for 1 kHz data.
+* ``lossless``: every series at every sample, float64.
+
+:class:`RecordedSeries` computes the envelope points of a chunk once (the link-frame
+matrix, the couplings and the joints); the other frames and the effective inertia are those
+points times their constant scale, exactly the values the full-rate series would have at
+those samples (a positive scale keeps the order of values, a negative one swaps minimum and
+maximum, which the envelope keeps in the order they occur).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from inertia_study.analysis.elements import coupling_pairs, frame_elements
+from inertia_study.analysis.envelope import Envelope
+from inertia_study.model.drives import Frame
+from inertia_study.model.robot import Robot
+from inertia_study.stages import stage
+from inertia_study.trajectory.trajectory import Trajectory
+
+LAYOUTS = ("display", "lossless")
+DISPLAY_BUCKET = 0.05  # [s] envelope buckets: 40 points per second of trajectory, whatever its rate
+DISPLAY_RATE = 10.0  # [Hz] the heatmaps and the 3D robot (shown at the time cursor only), at most
+
+
+def check_layout(layout: str) -> str:
+    """``layout`` if it is one of :data:`LAYOUTS`."""
+    if layout not in LAYOUTS:
+        from inertia_study.errors import OutputError
+
+        raise OutputError(f"{{layout}} must be one of {', '.join(LAYOUTS)}, found {layout!r}", parameters=("layout",))
+    return layout
+
+
+@dataclass(frozen=True)
+class DisplayPoints:
+    """Envelope points completed by one chunk (``p`` points, time order).
+
+    Attributes:
+        t: times [s] ``(p,)``, each the time of a trajectory sample.
+        link: the link frame's unique elements (upper triangle, row by row) ``(p, n (n + 1) / 2)``.
+        coupling: ``k_ij``, i < j, ``(p, n (n - 1) / 2)``.
+        q, qd, qdd: the joints ``(p, n)``.
+
+    """
+
+    t: np.ndarray
+    link: np.ndarray
+    coupling: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+class RecordedSeries:
+    """The display envelopes of a study, chunk by chunk, shared by the MCAP and rerun writers.
+
+    Call :meth:`points` with each study chunk (in order; a second call for the same chunk
+    returns the same points), then :meth:`finish` once for the last open bucket. Each block
+    of series (H, the couplings, q, qd, qdd) has its own envelope on the same buckets, so
+    no chunk is copied into one wide array first.
+    """
+
+    def __init__(self, robot: Robot, trajectory: Trajectory, *, bucket: float = DISPLAY_BUCKET) -> None:
+        n = robot.n
+        self.robot = robot
+        self.trajectory = trajectory
+        self.bucket = bucket
+        t0 = float(trajectory.t[0])
+        rows, cols = frame_elements(n, "link")
+        self._unique = rows * n + cols  # the link frame's unique elements, into a flattened H
+        where = {(int(i), int(j)): k for k, (i, j) in enumerate(zip(rows, cols, strict=True))}
+        self._position = np.array([[where[min(i, j), max(i, j)] for j in range(n)] for i in range(n)])
+        i, j = coupling_pairs(n)
+        pairs = np.column_stack([i * n + j, i, j])
+        self._envelopes = [Envelope(len(rows), bucket, t0, columns=self._unique),
+                           Envelope(len(pairs), bucket, t0, pairs=pairs, roots=np.arange(n) * (n + 1)),
+                           *(Envelope(n, bucket, t0) for _ in range(3))]
+        self._last: tuple[int, DisplayPoints] | None = None
+        self.finished: DisplayPoints | None = None
+
+    def points(self, samples: slice, H: np.ndarray) -> DisplayPoints:
+        """The envelope points of the buckets completed by the chunk ``samples`` with link-frame ``H``."""
+        if self._last is not None and self._last[0] == samples.start:
+            return self._last[1]
+        traj = self.trajectory
+        t = traj.t[samples]
+        with stage("envelopes"):
+            flat = H.reshape(len(H), -1)
+            blocks = (flat, flat, traj.q[samples], traj.qd[samples], traj.qdd[samples])
+            found = [envelope.add(t, block) for envelope, block in zip(self._envelopes, blocks, strict=True)]
+        points = DisplayPoints(found[0][0], *(values for _, values in found))
+        self._last = (samples.start, points)
+        return points
+
+    def finish(self) -> DisplayPoints:
+        """The points of the last bucket (computed once)."""
+        if self.finished is None:
+            found = [envelope.finish() for envelope in self._envelopes]
+            self.finished = DisplayPoints(found[0][0], *(values for _, values in found))
+        return self.finished
+
+    def frame(self, points: DisplayPoints, frame: str, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Elements ``(rows, cols)`` of ``frame`` at the points ``(p, len(rows))``: link elements times the scale."""
+        values = points.link[:, self._position[rows, cols]]
+        if Frame.parse(frame) is Frame.LINK:
+            return values
+        return values * self.robot.drives.scale(frame)[rows, cols]
+
+    def effective(self, points: DisplayPoints) -> np.ndarray:
+        """Motor-side effective inertia per axis at the points ``(p, n)``."""
+        diagonal = np.arange(self.robot.n)
+        return self.frame(points, "motor", diagonal, diagonal)
