@@ -90,7 +90,7 @@ def drives_from_blocks(
 def load_drives(path: Path, joint_names: tuple[str, ...]) -> Drives:
     """Read a drives overlay for a model with ``joint_names``."""
     data = load_yaml(path)
-    data.check_keys({"source", "drives", "note", "robot"}, "a drives file")
+    data.check_keys({"source", "drives", "note", "robot"}, "a drives file", anchors=True)
     table = data.require("drives", "a drives file")
     if not isinstance(table, Mapping):
         raise data.fail("drives", "'drives' must map joint names to drive blocks")

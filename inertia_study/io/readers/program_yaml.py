@@ -119,7 +119,7 @@ class _Parser:
 
     def __init__(self, data: Mapping, robot: Robot) -> None:
         self.data, self.robot = data, robot
-        data.check_keys(PROGRAM_FIELDS, "a motion program")
+        data.check_keys(PROGRAM_FIELDS, "a motion program", anchors=True)
         unit = data.get("angle_unit", "deg")
         if unit not in ("deg", "rad"):
             raise ProgramError(f"{data.at('angle_unit')}angle_unit must be 'deg' or 'rad', found {unit!r}")

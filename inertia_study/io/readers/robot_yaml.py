@@ -120,7 +120,7 @@ def parse_limits(joint: Mapping, name: str, scale: float) -> tuple[float, float,
 def load_robot_yaml(path: Path) -> Robot:
     """Read a DH robot description into a :class:`Robot`."""
     data = load_yaml(path)
-    data.check_keys(TOP_FIELDS, "a robot description")
+    data.check_keys(TOP_FIELDS, "a robot description", anchors=True)
     convention = data.require("convention", "a robot description")
     if convention not in ("standard_dh", "modified_dh"):
         raise data.fail("convention", f"convention must be 'standard_dh' or 'modified_dh', found {convention!r}")
