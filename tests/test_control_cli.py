@@ -83,14 +83,15 @@ def small(tmp_path_factory):
 def test_report_replaces_an_earlier_report_but_not_other_folders(small, tmp_path):
     out = tmp_path / "rep"
     assert run("report", *small, "-o", out).exit_code == 0
-    result = run("report", *small, "-o", out, "--frame", "motor")
+    assert_one_line_error(run("report", *small, "-o", out, "--frame", "motor"), "a report already exists", "--force")
+    result = run("report", *small, "-o", out, "--frame", "motor", "--force")
     assert result.exit_code == 0, result.output
     assert "motor frame" in (out / "report.md").read_text()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]  # no temporary folder left
     other = tmp_path / "data"
     other.mkdir()
     (other / "keep.txt").write_text("mine")
-    assert_one_line_error(run("report", *small, "-o", other), "not an inertia-study report")
+    assert_one_line_error(run("report", *small, "-o", other, "--force"), "not an inertia-study report")
     assert (other / "keep.txt").read_text() == "mine"
 
 

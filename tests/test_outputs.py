@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import tempfile
 
 import pytest
 
@@ -13,6 +14,7 @@ from inertia_study.io.writers.outputs import (
     atomic_folder,
     atomic_path,
     atomic_stream,
+    check_output,
     current_umask,
     write_text_atomic,
 )
@@ -89,3 +91,61 @@ def test_a_folder_replaces_the_old_one_only_when_complete(tmp_path):
         (folder / "b.md").write_text("third")
     assert sorted(p.name for p in target.iterdir()) == ["b.md"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]
+
+
+# -- the one rule for every output ---------------------------------------------------------
+
+
+def test_an_input_is_never_an_output_by_path_symlink_or_hard_link(tmp_path):
+    source = tmp_path / "t.csv"
+    source.write_text("t,A1\n")
+    (tmp_path / "link.csv").symlink_to(source)
+    os.link(source, tmp_path / "hard.csv")
+    for target in ("t.csv", "link.csv", "hard.csv", "./t.csv"):
+        with pytest.raises(OutputError, match="output would overwrite the input file"):
+            check_output(tmp_path / target, inputs=[source], force=True)
+    assert check_output(tmp_path / "other.csv", inputs=[source, None, "rl15"]) == (tmp_path / "other.csv").resolve()
+
+
+def test_outputs_are_regular_files_only(tmp_path):
+    (tmp_path / "null").symlink_to("/dev/null")
+    os.mkfifo(tmp_path / "fifo")
+    cases = {"/dev/full": "a character device", str(tmp_path / "null"): "a character device",
+             str(tmp_path / "fifo"): "a pipe", str(tmp_path): "is a directory"}
+    for path, kind in cases.items():
+        with pytest.raises(OutputError, match=kind):
+            check_output(path, force=True)
+
+
+def test_an_existing_file_needs_force(tmp_path):
+    path = tmp_path / "out.json"
+    path.write_text("mine")
+    with pytest.raises(OutputError, match=r"already exists \(use force to overwrite\)") as err:
+        check_output(path)
+    assert err.value.spelled({"force": "--force"}).endswith("(use --force to overwrite)")
+    assert check_output(path, force=True) == path.resolve()
+
+
+def test_a_planted_symlink_at_a_temporary_name_is_never_followed(tmp_path, monkeypatch):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep")
+    names = iter(["planted", "fresh"])
+    monkeypatch.setattr(tempfile, "_get_candidate_names", lambda: names)
+    (tmp_path / ".out.txt.planted.partial").symlink_to(victim)  # the name an attacker guessed
+    write_text_atomic(tmp_path / "out.txt", "new")
+    assert victim.read_text() == "keep" and (tmp_path / "out.txt").read_text() == "new"
+    assert (tmp_path / ".out.txt.planted.partial").is_symlink()  # mkstemp (O_EXCL) took the next name
+
+
+def test_partials_being_written_are_not_stale_and_killed_ones_are(tmp_path):
+    writing = AtomicOutput(tmp_path / "a.mcap")
+    with atomic_path(tmp_path / "lib.so") as compiling:
+        assert outputs.in_use(writing.partial) and outputs.in_use(compiling)
+        assert outputs.stale_partials(tmp_path) == []
+    left = tmp_path / ".run.mcap.k2x8_q1a.partial"  # what a killed run leaves
+    left.write_bytes(b"\x89MCAP0\r\n")
+    assert outputs.stale_partials(tmp_path) == [left]
+    assert outputs.partial_target(left) == tmp_path / "run.mcap"
+    assert outputs.partial_target(writing.partial) == tmp_path / "a.mcap"
+    writing.abort()
+    assert outputs.stale_partials(tmp_path) == [left]

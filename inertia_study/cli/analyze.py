@@ -11,6 +11,7 @@ import typer
 
 from inertia_study.analysis.statistics import ElementStats, study_inertia
 from inertia_study.cli import app, user_errors, warn
+from inertia_study.cli.outputs import check_outputs, run_inputs
 from inertia_study.cli.trajectory_options import (
     End,
     Fix,
@@ -59,7 +60,7 @@ def analyze(
     mcap: Annotated[Path | None, typer.Option(help="Record to MCAP (ROS 2 cdr, for Foxglove and rerun) and a Foxglove layout beside it.")] = None,
     rrd: Annotated[Path | None, typer.Option(help="Record to a rerun .rrd with its dashboard (matrix of --frame).")] = None,
     spawn: Annotated[bool, typer.Option(help="Open the rerun viewer on the recording.")] = False,
-    force: Annotated[bool, typer.Option(help="Overwrite existing recordings.")] = False,
+    force: Annotated[bool, typer.Option(help="Overwrite existing outputs (-o, --mcap, --rrd).")] = False,
     topic: Topic = None,
     fix: Fix = None,
     time: Time = "auto",
@@ -73,9 +74,9 @@ def analyze(
     """
     check_choice(frame, FRAMES, "--frame")
     check_choice(method, list(BACKENDS), "--method")
-    if output is not None:
-        check_output(output, force=True)
     options = trajectory_options(topic, fix, time, resample, start, end)
+    check_outputs([output, mcap, rrd, layout_for(mcap)], inputs=run_inputs(robot_spec, trajectory_file, drives),
+                  force=force)
     robot, trajectory = load_inputs(robot_spec, trajectory_file, drives, options, strict_limits=strict_limits)
     recording = rrd or mcap  # the one the viewer opens
     if recording is None:
@@ -96,7 +97,17 @@ def analyze(
     if output is None:
         print(text)
     else:
+        check_output(output, inputs=[robot.source, robot.drives.source], force=True)  # existence checked above
         write_text_atomic(output, text + "\n")
+
+
+def layout_for(mcap: Path | None) -> Path | None:
+    """The Foxglove layout written beside an MCAP recording."""
+    if mcap is None:
+        return None
+    from inertia_study.io.writers.foxglove_layout import layout_path
+
+    return layout_path(mcap)
 
 
 def command_line(ctx: typer.Context) -> str:

@@ -17,6 +17,7 @@ import typer
 
 from inertia_study.cli import app, user_errors, warn
 from inertia_study.cli.analyze import check_choice
+from inertia_study.cli.outputs import check_outputs, run_inputs, warn_stale
 from inertia_study.cli.trajectory_options import (
     End,
     Fix,
@@ -48,6 +49,7 @@ BandwidthHz = Annotated[float, typer.Option(help="Closed-loop natural frequency 
 Damping = Annotated[float, typer.Option(help="Damping ratio of the per-axis controllers.")]
 Controller = Annotated[str, typer.Option(help="pd or pid.")]
 StrictLimits = Annotated[bool, typer.Option(help="Positions outside joint limits are an error, not a warning.")]
+Force = Annotated[bool, typer.Option(help="Replace an existing output.")]
 
 
 def run_study(robot_spec: str | None, trajectory_file: Path, drives: Path | None, method: str, strict_limits: bool,
@@ -107,15 +109,14 @@ def export(
     resample: Resample = None,
     start: Start = None,
     end: End = None,
+    force: Force = False,
 ) -> None:
     """Write MODEL.json: the simplified inertia model, per-axis plants and tuned controllers for python-control."""
     from inertia_study.control.export import EXPORT_FRAMES, build_export
     from inertia_study.control.tuning import check_request
     from inertia_study.io.model_json import write_model
-    from inertia_study.io.writers.outputs import check_output
-
     check_choice(frame, EXPORT_FRAMES, "--frame")
-    check_output(output, force=True)
+    check_outputs([output], inputs=run_inputs(robot_spec, trajectory_file, drives), force=force)
     check_request(2 * np.pi * bandwidth_hz, damping, controller)
     reading = trajectory_options(topic, fix, time, resample, start, end)
     study = run_study(robot_spec, trajectory_file, drives, method, strict_limits, reading, needs_drives=frame == "motor",
@@ -132,7 +133,7 @@ def export(
 @app.command("report")
 @user_errors
 def report(
-    output: Annotated[Path, typer.Option("-o", "--output", help="Report folder to write (replaced if it holds a report).")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Report folder to write (an earlier report is replaced with --force).")],
     robot_spec: RobotOption = None,
     trajectory_file: TrajectoryOption = DEFAULT_TRAJECTORY,
     drives: DrivesOption = None,
@@ -156,13 +157,15 @@ def report(
     resample: Resample = None,
     start: Start = None,
     end: End = None,
+    force: Force = False,
 ) -> None:
     """Coupling report: Table 1, Fig. 3-style plots, coupling flags, simplified-model errors, pole spread."""
     from inertia_study.control.tuning import check_request
     from inertia_study.io.writers.report import build_report, check_report_target, write_report
 
     check_choice(frame, FRAMES, "--frame")
-    check_report_target(output)
+    check_report_target(output, inputs=run_inputs(robot_spec, trajectory_file, drives), force=force)
+    warn_stale([output.parent])
     check_request(2 * np.pi * bandwidth_hz, damping, controller)
     reading = trajectory_options(topic, fix, time, resample, start, end)
     study = run_study(robot_spec, trajectory_file, drives, method, strict_limits, reading, torque_share=torque_share, coupling=coupling,

@@ -9,6 +9,7 @@ import numpy as np
 import typer
 
 from inertia_study.cli import app, user_errors
+from inertia_study.cli.outputs import check_outputs, run_inputs
 from inertia_study.cli.trajectory_options import (
     End,
     Fix,
@@ -43,6 +44,7 @@ def generate(
     robot_spec: RobotOption = None,
     drives: DrivesOption = None,
     topic: Annotated[str, typer.Option(help="MCAP topic to write.")] = "/joint_states",
+    force: Annotated[bool, typer.Option(help="Replace an existing output file.")] = False,
 ) -> None:
     """Run a motion program and write its trajectory (exact velocities and accelerations)."""
     from inertia_study.io.readers.program_yaml import read_program
@@ -54,6 +56,7 @@ def generate(
         raise OutputError(f"{output}: unsupported output format {output.suffix!r} (use .csv or .mcap)")
     if not program.is_file():
         raise ProgramError(f"{program}: no such program file")
+    check_outputs([output], inputs=run_inputs(robot_spec, program, drives), force=force)
     spec = robot_for(program, robot_spec, DEFAULT_ROBOT)
     robot = load_robot(spec, drives=drives)
     result = generate_program(read_program(program, robot), robot)

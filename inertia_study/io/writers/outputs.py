@@ -12,14 +12,23 @@ killed process leaves it behind (its complete part stays readable) but never the
 * :func:`atomic_path`: a partial *path*, for writers that want a file name (a compiler).
 * :func:`atomic_folder`: a whole folder built under a partial name (the report).
 * :func:`write_text_atomic`: one text file in one call.
+
+:func:`check_output` applies the one rule for every output before any work starts: an
+existing file is replaced only when asked (``force``); never one of the run's inputs (same
+resolved path or same inode, through symlinks and hard links), never a directory, a device,
+a pipe or a socket (outputs are regular files). While a partial file is written its
+descriptor holds an exclusive ``flock``; :func:`stale_partials` finds the partial files
+beside an output that no running process holds (left by a killed run).
 """
 
 from __future__ import annotations
 
 import errno
+import fcntl
 import io
 import os
 import shutil
+import stat
 import tempfile
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
@@ -34,24 +43,99 @@ PARTIAL_SUFFIX = ".partial"
 def check_output(path: Path, *, inputs: Iterable[Path | str | None] = (), force: bool = False) -> Path:
     """Raise :class:`OutputError` unless ``path`` can be written; return it resolved.
 
-    Refused: a missing or unwritable directory, a directory as the path, an existing file
-    without ``force``, and a path equal to one of ``inputs`` (even with ``force``).
+    Refused: a missing or unwritable directory; a path that is one of ``inputs`` (the same
+    resolved path or the same inode, even with ``force``); a directory, a device, a pipe or
+    a socket, or a symlink to one (even with ``force``); an existing file without ``force``.
     """
     path = Path(path)
     folder = _folder(path)
     if not folder.is_dir():
-        raise OutputError(f"{path}: output directory {folder} does not exist")
+        raise OutputError(f"{path}: cannot write: output directory {folder} does not exist")
     if not os.access(folder, os.W_OK | os.X_OK):
-        raise OutputError(f"{path}: output directory {folder} is not writable")
-    resolved = path.resolve()
+        raise OutputError(f"{path}: cannot write: output directory {folder} is not writable")
     for source in inputs:
-        if source is not None and Path(source).exists() and Path(source).resolve() == resolved:
+        if source is not None and same_file(path, Path(source)):
             raise OutputError(f"{path}: output would overwrite the input file {source}")
-    if path.is_dir():
+    try:
+        info = os.stat(path)  # follows a symlink: what would be written over
+    except OSError:
+        return path.resolve()
+    if stat.S_ISDIR(info.st_mode):
         raise OutputError(f"{path}: is a directory, not a file")
-    if path.exists() and not force:
+    if not stat.S_ISREG(info.st_mode):
+        raise OutputError(f"{path}: is {file_kind(info.st_mode)}, not a regular file; outputs are written to regular files only")
+    if not force:
         raise OutputError(f"{path}: already exists (use {{force}} to overwrite)", parameters=("force",))
-    return resolved
+    return path.resolve()
+
+
+def same_file(path: Path, other: Path) -> bool:
+    """Whether ``path`` and ``other`` name the same file: equal resolved paths, or the same inode."""
+    try:
+        if not other.exists():  # a robot name, a file still to be made
+            return False
+        return path.resolve() == other.resolve() or (path.exists() and os.path.samefile(path, other))
+    except (OSError, RuntimeError):  # a missing file, or a symlink loop
+        return False
+
+
+def file_kind(mode: int) -> str:
+    """``a character device``, ``a pipe``... for an ``st_mode`` that is not a regular file."""
+    for test, name in ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISFIFO, "a pipe"), (stat.S_ISSOCK, "a socket"), (stat.S_ISDIR, "a directory")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def partial_target(partial: Path) -> Path:
+    """The final name a partial file was written for: ``.run.mcap.k2x8_q1a.partial`` -> ``run.mcap``."""
+    name = partial.name
+    if not (name.startswith(".") and name.endswith(PARTIAL_SUFFIX)):
+        return partial
+    stem = name[1:-len(PARTIAL_SUFFIX)]
+    return partial.with_name(stem.rsplit(".", 1)[0] if "." in stem else stem)
+
+
+def is_partial(path: Path) -> bool:
+    """Whether ``path`` is named as this module names partial files."""
+    name = Path(path).name
+    return name.startswith(".") and name.endswith(PARTIAL_SUFFIX) and len(name) > len(PARTIAL_SUFFIX) + 1
+
+
+def in_use(partial: Path) -> bool:
+    """Whether a running process still writes ``partial`` (it holds the partial's ``flock``)."""
+    try:
+        handle = os.open(partial, os.O_RDONLY | os.O_NONBLOCK)
+    except OSError:
+        return False
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    except OSError:
+        return False
+    finally:
+        os.close(handle)  # also drops the lock just taken
+    return False
+
+
+def stale_partials(folder: Path) -> list[Path]:
+    """Partial files and folders in ``folder`` that no running process is writing (left by a killed run)."""
+    try:
+        names = sorted(os.listdir(folder))
+    except OSError:
+        return []
+    found = [Path(folder) / name for name in names if is_partial(Path(name))]
+    return [path for path in found if not in_use(path)]
+
+
+def _lock(handle: int) -> None:
+    """Hold an exclusive ``flock`` on a new partial file while it is written (see :func:`in_use`)."""
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:  # a file system without locks: partials then look stale while written
+        pass
 
 
 def write_error(path: Path, err: OSError) -> OutputError:
@@ -77,6 +161,7 @@ def _folder(path: Path) -> Path:
 def _partial_file(path: Path) -> tuple[int, Path]:
     """A new, empty partial file beside ``path``: its descriptor and name."""
     handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=PARTIAL_SUFFIX, dir=_folder(path))
+    _lock(handle)
     return handle, Path(name)
 
 
@@ -183,8 +268,7 @@ def atomic_path(path: Path, *, mode: int = 0o666) -> Iterator[Path]:
     """
     path = Path(path)
     try:
-        handle, partial = _partial_file(path)
-        os.close(handle)
+        handle, partial = _partial_file(path)  # kept open: its lock says the file is being written
     except OSError as err:
         raise write_error(path, err) from err
     try:
@@ -198,6 +282,8 @@ def atomic_path(path: Path, *, mode: int = 0o666) -> Iterator[Path]:
     except BaseException:
         partial.unlink(missing_ok=True)
         raise
+    finally:
+        os.close(handle)
 
 
 @contextmanager
@@ -214,8 +300,10 @@ def atomic_folder(path: Path) -> Iterator[Path]:
     path = Path(path)
     try:
         partial = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=PARTIAL_SUFFIX, dir=_folder(path)))
+        lock = os.open(partial, os.O_RDONLY)
     except OSError as err:
         raise write_error(path, err) from err
+    _lock(lock)
     old: Path | None = None
     try:
         yield partial
@@ -235,6 +323,7 @@ def atomic_folder(path: Path) -> Iterator[Path]:
             raise write_error(path, err) from err
         raise
     finally:
+        os.close(lock)
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
 

@@ -13,6 +13,7 @@ import base64
 import html
 import json
 import os
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -237,8 +238,12 @@ def render_report(summary: dict, images: dict[str, bytes]) -> Report:
     return Report(files=files, summary=summary)
 
 
-def check_report_target(path: Path) -> None:
-    """Refuse a target that exists and is not an earlier report (never overwrite other data)."""
+def check_report_target(path: Path, *, inputs: Iterable[Path | str | None] = (), force: bool = False) -> None:
+    """Refuse a target that exists and is not an earlier report (never overwrite other data).
+
+    An earlier report is replaced only with ``force``, like every other output; a folder
+    that holds one of ``inputs`` is never replaced.
+    """
     if path.exists() and not path.is_dir():
         raise OutputError(f"{path}: exists and is not a folder")
     if path.is_dir() and any(path.iterdir()) and not (path / MARKER).is_file():
@@ -248,11 +253,18 @@ def check_report_target(path: Path) -> None:
         raise OutputError(f"{path}: cannot write: folder {parent} does not exist")
     if not os.access(parent, os.W_OK):
         raise OutputError(f"{path}: cannot write: folder {parent} is not writable")
+    if path.is_dir():
+        folder = path.resolve()
+        for source in inputs:
+            if source is not None and Path(source).exists() and folder in Path(source).resolve().parents:
+                raise OutputError(f"{path}: replacing the report folder would delete the input file {source}")
+        if any(path.iterdir()) and not force:
+            raise OutputError(f"{path}: a report already exists there (use {{force}} to replace it)", parameters=("force",))
 
 
 def write_report(path: Path, report: Report) -> None:
-    """Write the report folder: built beside ``path``, then renamed into place."""
-    check_report_target(path)
+    """Write the report folder: built beside ``path``, then renamed into place (an earlier report is replaced)."""
+    check_report_target(path, force=True)
     with atomic_folder(path) as folder:
         for name, data in report.files.items():
             target = folder / name
