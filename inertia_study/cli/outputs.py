@@ -26,8 +26,8 @@ def run_inputs(robot_spec: str | None, trajectory_file: Path | None, drives: Pat
         shipped = shipped_robots()
         if spec in shipped:
             files.append(shipped[spec])
-        elif shipped_drives(spec) is not None:
-            files.append(shipped_drives(spec))
+        elif (overlay := shipped_drives(spec)) is not None:
+            files.append(overlay)
         else:
             files.append(Path(spec))
     return files
@@ -72,8 +72,9 @@ def size_text(path: Path) -> str:
         size = sum(p.stat().st_size for p in path.rglob("*")) if path.is_dir() else path.stat().st_size
     except OSError:
         return "?"
-    for unit in ("bytes", "kB", "MB", "GB"):
-        if size < 1000 or unit == "GB":
-            return f"{size} {unit}" if unit == "bytes" else f"{size:.1f} {unit}"
-        size /= 1000
-    return f"{size:.1f} TB"
+    if size < 1000:
+        return f"{size} bytes"
+    scaled, units = float(size) / 1000, ["kB", "MB", "GB", "TB"]
+    while scaled >= 1000 and len(units) > 1:
+        scaled, units = scaled / 1000, units[1:]
+    return f"{scaled:.1f} {units[0]}"

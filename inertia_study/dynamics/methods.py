@@ -18,9 +18,8 @@ from inertia_study.dynamics.backends import BACKENDS, make_backend
 from inertia_study.dynamics.complexity import count_backend
 from inertia_study.dynamics.inertia import CHUNK_SIZE
 from inertia_study.errors import InertiaStudyError
+from inertia_study.model.limits import MAX_SAMPLES, MAX_SYMBOLIC_JOINTS
 from inertia_study.model.robot import Robot
-
-SYMBOLIC_MAX_JOINTS = 7  # beyond this the generic closed form takes minutes to derive
 
 
 @dataclass(frozen=True)
@@ -78,8 +77,9 @@ def time_backend(backend, q: np.ndarray, size: int, *, repeat: int = 3) -> float
 
 def compare_method(robot: Robot, method: str, q: np.ndarray, reference: np.ndarray, check: np.ndarray) -> MethodReport:
     """The report of one backend (``reference`` is CRBA at the configurations ``check``)."""
-    if method.startswith("symbolic") and robot.base_dofs == 0 and robot.n > SYMBOLIC_MAX_JOINTS:
-        return MethodReport(method, False, note=f"skipped: closed form of more than {SYMBOLIC_MAX_JOINTS} joints")
+    limit = MAX_SYMBOLIC_JOINTS.value()  # beyond it the generic closed form takes minutes to derive
+    if method.startswith("symbolic") and robot.base_dofs == 0 and robot.n > limit:
+        return MethodReport(method, False, note=f"skipped: closed form of more than {limit} joints")
     start = time.perf_counter()
     try:
         backend = make_backend(robot.model, method)
@@ -108,6 +108,7 @@ def compare_method(robot: Robot, method: str, q: np.ndarray, reference: np.ndarr
 def compare_methods(robot: Robot, *, samples: int = 100_000, check_samples: int = 1000,
                     methods: list[str] | None = None, seed: int = 0) -> list[MethodReport]:
     """Every backend (or ``methods``) on ``robot``: agreement with CRBA, counts, speed."""
+    MAX_SAMPLES.check(samples, "the timed trajectory of random configurations would have ")
     q = random_configurations(robot, samples, seed=seed)
     check = random_configurations(robot, check_samples, seed=seed + 1)
     crba = make_backend(robot.model, "crba")

@@ -31,6 +31,26 @@ import numpy as np
 from inertia_study.errors import InertiaStudyError
 
 RPM = 2.0 * np.pi / 60.0  # [rad/s] per [rev/min]
+GEAR_RATIO_RANGE = (1e-6, 1e6)  # |r|: the motor frame divides H by r^2, statistics square it again
+MAX_REFLECTED_INERTIA = 1e12  # [kg m^2] J_m r^2: beyond it no drive exists and sums overflow
+
+
+def referral_problem(gear_ratio: float, rotor_inertia: float = 0.0) -> str | None:
+    """Why a drive cannot be referred between the link and motor sides in floating point (None: it can).
+
+    ``|r|`` must lie in :data:`GEAR_RATIO_RANGE` and ``J_m r^2`` stay below
+    :data:`MAX_REFLECTED_INERTIA`; otherwise ``H / r^2`` or ``J_m r^2`` overflow (or lose
+    every digit) in the motor and paper frames.
+    """
+    low, high = GEAR_RATIO_RANGE
+    if not low <= abs(gear_ratio) <= high:
+        return (f"gear_ratio {gear_ratio!r} is out of range: |r| must be between {low:g} and {high:g} "
+                "(the motor frame divides by r^2)")
+    reflected = rotor_inertia * gear_ratio**2
+    if not reflected <= MAX_REFLECTED_INERTIA:
+        return (f"rotor_inertia {rotor_inertia!r} kg m^2 times gear_ratio^2 is {reflected:.3g} kg m^2 on the link "
+                f"side, more than {MAX_REFLECTED_INERTIA:g}")
+    return None
 
 
 class Frame(StrEnum):

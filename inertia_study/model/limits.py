@@ -9,6 +9,7 @@ that overrides it (``INERTIA_STUDY_MAX_SAMPLES=50000000``); docs/input-limits.md
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 from inertia_study.errors import InertiaStudyError
@@ -23,10 +24,10 @@ class LimitExceeded(InertiaStudyError, ValueError):
 
     """
 
-    def __init__(self, message: str, *, limit: Limit, found: float) -> None:
+    def __init__(self, message: str, *, limit: Limit, found: float, parameters: Iterable[str] = ()) -> None:
         self.limit = limit
         self.found = found
-        super().__init__(message)
+        super().__init__(message, parameters=parameters)
 
 
 class BadLimit(InertiaStudyError, ValueError):
@@ -66,29 +67,32 @@ class Limit:
             raise BadLimit(f"{self.variable}={text!r}: must be a positive integer ({self.what}; default {self.default})")
         return value
 
-    def check(self, found: float, context: str = "") -> None:
-        """Raise :class:`LimitExceeded` when ``found`` is above the limit in force.
+    def check(self, found: float, context: str = "", *, parameters: Iterable[str] = ()) -> None:
+        """Raise :class:`LimitExceeded` when ``found`` is above the limit in force (or NaN).
 
         ``context`` starts the message (a location such as ``"prog.yaml:12: "`` and what is
         being counted); the rest says the amount, the limit and the variable that raises it.
+        ``parameters`` are the caller's parameters that ``context`` names (``{name}``).
         """
         limit = self.value()
-        if found > limit:
+        if not found <= limit:
             raise LimitExceeded(
                 f"{context}{_amount(found)} {self.what}, more than the limit of {limit} "
                 f"(set {self.variable} to allow more)",
-                limit=self, found=found,
+                limit=self, found=found, parameters=parameters,
             )
 
 
 def _amount(found: float) -> str:
+    if not found < float("inf"):  # inf or NaN
+        return "unboundedly many"
     return str(int(found)) if found < 1e15 else f"{found:.3g}"
 
 
-MAX_SAMPLES = Limit("max_samples", 20_000_000, "samples")
+MAX_SAMPLES = Limit("max_samples", 10_000_000, "samples")
 MAX_YAML_BYTES = Limit("max_yaml_bytes", 4 << 20, "bytes")
 MAX_YAML_DEPTH = Limit("max_yaml_depth", 64, "levels of nesting")
 MAX_YAML_NODES = Limit("max_yaml_nodes", 200_000, "YAML nodes once aliases are expanded")
-MAX_SYMBOLIC_JOINTS = Limit("max_symbolic_joints", 10, "joints for a closed-form derivation")
+MAX_SYMBOLIC_JOINTS = Limit("max_symbolic_joints", 7, "joints")
 
 LIMITS = (MAX_SAMPLES, MAX_YAML_BYTES, MAX_YAML_DEPTH, MAX_YAML_NODES, MAX_SYMBOLIC_JOINTS)

@@ -25,6 +25,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from inertia_study.errors import JointNotFound, TrajectoryError
+from inertia_study.model.limits import MAX_SAMPLES
 from inertia_study.trajectory.trajectory import DERIVATIVE_HALF_WIDTH, Trajectory, make_trajectory
 
 GAP_FACTOR = 5.0  # a step longer than this many median periods is a gap
@@ -216,10 +217,14 @@ def gap_note(t: np.ndarray) -> str | None:
             f"the longest {steps[worst]:.4g} s after t = {t[worst]:.6g} s")
 
 
-def resample(t: np.ndarray, q: np.ndarray, qd: np.ndarray | None, period: float):
-    """Linear interpolation onto ``t[0] + k period`` up to ``t[-1]``."""
+def resample(t: np.ndarray, q: np.ndarray, qd: np.ndarray | None, period: float, *, context: str = ""):
+    """Linear interpolation onto ``t[0] + k period`` up to ``t[-1]`` (at most :data:`MAX_SAMPLES` samples)."""
     if period <= 0:
         raise TrajectoryError(f"{{resample_period}} must be a period > 0 [s], found {period}", parameters=("resample_period",))
+    count = (t[-1] - t[0]) / period + 1
+    MAX_SAMPLES.check(count if np.isfinite(count) else np.inf,
+                      f"{context}resampling {t[-1] - t[0]:.6g} s every {{resample_period={period:.6g}}} s would make ",
+                      parameters=("resample_period",))
     grid = t[0] + period * np.arange(int(np.floor((t[-1] - t[0]) / period + 1e-9)) + 1)
     interp = lambda values: np.column_stack([np.interp(grid, t, values[:, i]) for i in range(values.shape[1])])  # noqa: E731
     return grid, interp(q), (interp(qd) if qd is not None else None)
@@ -306,7 +311,7 @@ def recording_trajectory(
         check_finite(t, qd, joint_names, "velocity", source)
     notes += [n for n in [gap_note(t)] if n]
     if resample_period is not None:
-        t, q, qd = resample(t, q, qd, resample_period)
+        t, q, qd = resample(t, q, qd, resample_period, context=f"{source}: ")
         notes.append(f"resampled every {resample_period:g} s by linear interpolation ({len(t)} samples)")
     return _with_derivatives(t, q, qd, joint_names, source, half_width, notes)
 

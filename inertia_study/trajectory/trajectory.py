@@ -15,6 +15,8 @@ from inertia_study.errors import TrajectoryError
 
 DERIVATIVE_HALF_WIDTH = 3  # samples either side of the local fit (a 7-sample window)
 DERIVATIVE_DEGREE = 3  # cubic: exact for cubic motion, unbiased qdd for quadratic motion
+MIN_STEP = 1e-9  # [s] the smallest time step: MCAP's resolution; smaller ones overflow the derivatives
+MAX_MAGNITUDE = 1e12  # largest |q|, |qd|, |qdd| in SI units: beyond it products with H overflow, no motion has it
 _CHUNK = 65536
 
 
@@ -71,6 +73,12 @@ def check_time(t: np.ndarray, context: str = "") -> None:
         k = int(np.flatnonzero(steps <= 0)[0]) + 1
         raise TrajectoryError(
             f"{context}time must be strictly increasing: sample {k} at t = {t[k]!r} s follows t = {t[k - 1]!r} s"
+        )
+    if np.any(steps < MIN_STEP):
+        k = int(np.flatnonzero(steps < MIN_STEP)[0]) + 1
+        raise TrajectoryError(
+            f"{context}time steps must be at least {MIN_STEP:g} s: sample {k} at t = {t[k]:.9g} s comes "
+            f"{steps[k - 1]:.3g} s after the one before (are the times in seconds?)"
         )
 
 
@@ -198,6 +206,14 @@ def make_trajectory(
         if array is not None and not np.all(np.isfinite(array)):
             k, axis = np.argwhere(~np.isfinite(array))[0]
             raise TrajectoryError(f"{context}{name} of joint {joint_names[axis]!r} is not finite at sample {k}")
+    with np.errstate(all="ignore"):  # an overflow is found and named below
+        qd, qdd, how = _derive(t, q, qd, qdd, half_width)
+    check_magnitudes(t, {"q": q, "qd": qd, "qdd": qdd}, joint_names, context, derived=how != "given")
+    return Trajectory(t=t, q=q, qd=qd, qdd=qdd, joint_names=tuple(joint_names), source=source, derivatives=how)
+
+
+def _derive(t, q, qd, qdd, half_width: int) -> tuple[np.ndarray, np.ndarray, str]:
+    """The missing derivatives, and how they were obtained."""
     how = "given"
     if qd is None:
         qd, qdd_fit = local_polynomial_derivatives(t, q, half_width=half_width)
@@ -209,7 +225,21 @@ def make_trajectory(
     elif qdd is None:
         qdd, _ = local_polynomial_derivatives(t, qd, half_width=half_width)
         how = f"qd given; qdd derived: local cubic least-squares fit of qd over {2 * half_width + 1} samples"
-    return Trajectory(t=t, q=q, qd=qd, qdd=qdd, joint_names=tuple(joint_names), source=source, derivatives=how)
+    return qd, qdd, how
+
+
+def check_magnitudes(t: np.ndarray, arrays: dict[str, np.ndarray], joint_names: tuple[str, ...], context: str,
+                     derived: bool) -> None:
+    """Raise unless every value is finite and within :data:`MAX_MAGNITUDE` (no motion has more)."""
+    for name, array in arrays.items():
+        bad = ~(np.abs(array) <= MAX_MAGNITUDE)
+        if bad.any():
+            k, axis = np.argwhere(bad)[0]
+            how = " once derived from the positions" if derived and name != "q" else ""
+            raise TrajectoryError(
+                f"{context}{name} of joint {joint_names[axis]!r} is {array[k, axis]:.3g} at sample {k} "
+                f"(t = {t[k]:.6g} s){how}: beyond {MAX_MAGNITUDE:g} in SI units, not a motion (wrong units or time steps?)"
+            )
 
 
 def limit_violations(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> list[tuple[int, int, float, float]]:

@@ -25,8 +25,28 @@ import numpy as np
 from inertia_study.dynamics import opcount
 from inertia_study.dynamics.backends.linkframe import link_chain_from_model
 from inertia_study.dynamics.opcount import Operations, Tally
+from inertia_study.errors import UnsupportedModel
+from inertia_study.model.limits import MAX_SYMBOLIC_JOINTS, LimitExceeded
 
 SUBCHUNK = 512  # samples per numpy pass: keeps the temporaries in cache
+
+
+def check_derivable(joints: int, method: str) -> None:
+    """Refuse a derivation the computer algebra cannot finish in reasonable time and memory.
+
+    The work grows steeply with the number of joints (seconds for 6 generic joints, far
+    beyond any budget for 30), so the number is bounded by :data:`MAX_SYMBOLIC_JOINTS`.
+
+    Raises:
+        UnsupportedModel: more joints than the limit, naming it and the other methods.
+
+    """
+    try:
+        MAX_SYMBOLIC_JOINTS.check(joints, f"method {method!r} derives H by computer algebra, whose work grows steeply "
+                                          "with the joints: the model has ")
+    except LimitExceeded as err:
+        raise UnsupportedModel(f"{err}; choose another {{method}} (crba-batched computes any chain)",
+                               parameters=("method",)) from None
 
 
 class Symbolic:
@@ -35,9 +55,11 @@ class Symbolic:
     name = "symbolic"
 
     def __init__(self, model) -> None:
-        from inertia_study.io.closedform_cache import load_module, module_path
+        from inertia_study.io.closedform_cache import cache_dir, load_module, model_key, module_path
 
         self.links = link_chain_from_model(model, self.name)
+        if not (cache_dir() / f"{model_key(self.links)}.py").is_file():  # a derivation to come: bounded
+            check_derivable(self.links.n, self.name)
         self.path = module_path(self.links)
         self.module = load_module(self.path)
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from inertia_study.errors import JointNotFound
 from inertia_study.io.readers.yaml_loader import Mapping, load_yaml
-from inertia_study.model.drives import RPM, Drives
+from inertia_study.model.drives import RPM, Drives, referral_problem
 
 DRIVE_FIELDS = {
     "gear_ratio",
@@ -58,6 +58,9 @@ def parse_drive(block: Mapping, joint: str) -> dict[str, float]:
     ):
         if values[key] < 0:
             raise block.fail(label, f"{label} of joint {joint!r} must be >= 0, found {values[key]}")
+    problem = referral_problem(gear, values["rotor_inertia"])
+    if problem:
+        raise block.fail("gear_ratio", f"drive of joint {joint!r}: {problem}")
     for key, label in (
         ("rated_torque", "rated_torque"),
         ("max_torque", "max_torque"),

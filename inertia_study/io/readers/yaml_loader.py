@@ -27,9 +27,6 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 import yaml
-from yaml.composer import ComposerError
-from yaml.constructor import ConstructorError
-from yaml.nodes import MappingNode, ScalarNode, SequenceNode
 
 from inertia_study.errors import DescriptionError, where
 from inertia_study.model.limits import MAX_YAML_BYTES, MAX_YAML_DEPTH, MAX_YAML_NODES
@@ -41,6 +38,8 @@ NULL_TAG = "tag:yaml.org,2002:null"
 MERGE_TAG = "tag:yaml.org,2002:merge"
 ANCHOR_KEY, ANCHOR_PREFIX = "defaults", "x-"  # top-level keys that only hold anchors
 MAX_INT_DIGITS = 400  # beyond any float; Python's own int() stops at 4300 digits
+ComposerError, ConstructorError = yaml.composer.ComposerError, yaml.constructor.ConstructorError
+MappingNode, ScalarNode, SequenceNode = yaml.MappingNode, yaml.ScalarNode, yaml.SequenceNode
 
 
 class Mapping(dict):
@@ -234,7 +233,7 @@ class _Limit(yaml.YAMLError):
         self.limit, self.found, self.mark = limit, found, mark
 
 
-def _construct_int(loader: _Loader, node: ScalarNode) -> int:
+def _construct_int(loader: _Loader, node: Any) -> int:
     text = loader.construct_scalar(node)
     if len(text) > MAX_INT_DIGITS:
         raise ConstructorError(None, None, f"an integer of {len(text)} digits is too large for a number", node.start_mark)
@@ -247,7 +246,7 @@ def _construct_int(loader: _Loader, node: ScalarNode) -> int:
     return int(text)
 
 
-def _construct_float(loader: _Loader, node: ScalarNode) -> float:
+def _construct_float(loader: _Loader, node: Any) -> float:
     text = loader.construct_scalar(node)
     if not (_FLOAT.match(text) or _INT.match(text)):
         raise ConstructorError(None, None, f"{text[:30]!r} is not a number", node.start_mark)
@@ -261,11 +260,11 @@ def _construct_float(loader: _Loader, node: ScalarNode) -> float:
     return float(text)
 
 
-def _construct_bool(loader: _Loader, node: ScalarNode) -> bool:
+def _construct_bool(loader: _Loader, node: Any) -> bool:
     return loader.construct_scalar(node).lower() == "true"
 
 
-def _construct_mapping(loader: _Loader, node: MappingNode) -> Mapping:
+def _construct_mapping(loader: _Loader, node: Any) -> Mapping:
     """A :class:`Mapping` with key lines; duplicate keys refused, merge keys applied."""
     result = Mapping()
     result.path = loader.source_path

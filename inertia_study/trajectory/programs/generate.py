@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from inertia_study.model.limits import MAX_SAMPLES
 from inertia_study.model.robot import Robot
 from inertia_study.trajectory.programs.kinematics import Kinematics
 from inertia_study.trajectory.programs.lin import LinChecks, LinSegment
@@ -60,6 +61,18 @@ def _first_at_or_after(period: float, time: float) -> int:
     while k * period < time:
         k += 1
     return k
+
+
+def check_samples(period: float, end: float, move) -> None:
+    """Refuse a move whose end ``end`` [s] takes the trajectory past :data:`MAX_SAMPLES` (before sampling it).
+
+    Raises:
+        LimitExceeded: naming the move, the sample count and the limit.
+
+    """
+    samples = end / period + 1 if period > 0 else math.inf
+    MAX_SAMPLES.check(samples, f"{move.where}move {move.index} ({move.kind}) ends at t = {end:.6g} s: at a period of "
+                               f"{period:.6g} s the trajectory would have ")
 
 
 class _Frames(dict):
@@ -113,6 +126,7 @@ def generate_program(program: Program, robot: Robot) -> GeneratedProgram:
     time, parts, reports = 0.0, [], []
     for move in program.moves:
         segment, detail = plan_move(move, q, program, robot, frames)
+        check_samples(program.period, time + segment.duration, move)
         ks = grid_indices(program.period, time, time + segment.duration)
         kwargs = {"first_sample": int(ks[0]) if ks.size else 0, "start_time": time}
         qs, qds, qdds, q = segment.sample(ks * program.period - time, **kwargs)
