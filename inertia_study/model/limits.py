@@ -93,6 +93,7 @@ MAX_SAMPLES = Limit("max_samples", 10_000_000, "samples")
 MAX_YAML_BYTES = Limit("max_yaml_bytes", 4 << 20, "bytes")
 MAX_YAML_DEPTH = Limit("max_yaml_depth", 64, "levels of nesting")
 MAX_YAML_NODES = Limit("max_yaml_nodes", 200_000, "YAML nodes once aliases are expanded")
+MAX_XML_BYTES = Limit("max_xml_bytes", 64 << 20, "bytes")
 MAX_SYMBOLIC_JOINTS = Limit("max_symbolic_joints", 7, "joints")
 
-LIMITS = (MAX_SAMPLES, MAX_YAML_BYTES, MAX_YAML_DEPTH, MAX_YAML_NODES, MAX_SYMBOLIC_JOINTS)
+LIMITS = (MAX_SAMPLES, MAX_YAML_BYTES, MAX_YAML_DEPTH, MAX_YAML_NODES, MAX_XML_BYTES, MAX_SYMBOLIC_JOINTS)

@@ -59,7 +59,11 @@ def robot_from_model(model: pin.Model, *, name: str, kind: str, source: Path | N
         vel = model.velocityLimit[joint.idx_v]
         if np.isfinite(vel) and 0 < vel < 1e10:
             velocity[axis] = vel
+    if not names:
+        raise DescriptionError(f"{source or name}: the model has no movable joint (only fixed ones): there is no "
+                               "inertia matrix to study")
     check_inertias(model, source or name)
+    check_moving_mass(model, source or name)
     model.armature[:] = 0.0
     return Robot(
         name=name,
@@ -87,6 +91,23 @@ def check_inertias(model: pin.Model, where: Path | str) -> None:
                 f"principal moments {np.array2string(moments, precision=6)} kg m^2 about their centre of mass: "
                 "not a physical rigid body"
             )
+
+
+def check_moving_mass(model: pin.Model, where: Path | str) -> None:
+    """Reject a joint that moves no mass (every body beyond it massless): its row of H would be zero.
+
+    Such an H is singular: effective inertias of 0, couplings and ratios divided by 0.
+    """
+    subtree = [float(model.inertias[jid].mass) for jid in range(model.njoints)]
+    for jid in range(model.njoints - 1, 0, -1):
+        subtree[model.parents[jid]] += subtree[jid]
+    massless = [model.names[jid] for jid in range(1, model.njoints) if not subtree[jid] > 0]
+    if massless:
+        every = "every joint" if len(massless) == model.njoints - 1 else f"joint(s) {', '.join(map(repr, massless))}"
+        raise DescriptionError(
+            f"{where}: {every} moves no mass (every body beyond it is massless), so H has a zero row: "
+            "give the links their masses and inertias"
+        )
 
 
 def rotation_vector_quaternion(r: np.ndarray) -> np.ndarray:

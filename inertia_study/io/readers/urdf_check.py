@@ -1,8 +1,9 @@
 """Checks of a URDF file before Pinocchio reads it.
 
 urdfdom (Pinocchio's URDF parser) prints some errors to the terminal and goes on, e.g. it
-drops an ``<inertial>`` whose numbers do not parse, leaving a massless link. These checks
-turn such problems into one located error instead.
+drops an ``<inertial>`` whose numbers do not parse, leaving a massless link, and it reads a
+``<mimic>`` joint as an independent axis. These checks turn such problems into one located
+error instead.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from pathlib import Path
 from xml.parsers import expat
 
 from inertia_study.errors import DescriptionError, where
+from inertia_study.model.limits import MAX_XML_BYTES
 
 NUMERIC = {  # element -> attributes that must be numbers, and how many each
     "origin": {"xyz": 3, "rpy": 3},
@@ -22,12 +24,20 @@ NUMERIC = {  # element -> attributes that must be numbers, and how many each
 }
 
 
-def check_urdf(path: Path) -> None:
-    """Raise :class:`DescriptionError` naming file, line and link for malformed content."""
+def read_description(path: Path) -> bytes:
+    """The bytes of a URDF or MJCF file, within :data:`~inertia_study.model.limits.MAX_XML_BYTES`."""
     try:
-        data = path.read_bytes()
+        with path.open("rb") as handle:
+            data = handle.read(MAX_XML_BYTES.value() + 1)
     except OSError as err:
         raise DescriptionError(f"{path}: cannot read: {err.strerror or err}") from err
+    MAX_XML_BYTES.check(len(data), f"{path}: a robot description of at least ")
+    return data
+
+
+def check_urdf(path: Path) -> None:
+    """Raise :class:`DescriptionError` naming file, line and link for malformed content."""
+    data = read_description(path)
     parser = expat.ParserCreate()
     stack: list[tuple[str, str | None]] = []
 
@@ -39,6 +49,10 @@ def check_urdf(path: Path) -> None:
                 check_numbers(attrs[attribute], count, tag, attribute, parser.CurrentLineNumber)
         if tag == "mass" and "value" in attrs and float(attrs["value"]) < 0:
             fail(f"negative mass {attrs['value']}", parser.CurrentLineNumber)
+        if tag == "mimic":
+            fail(f"mimics joint {attrs.get('joint', '?')!r}: mimic joints are not supported (every axis must move "
+                 "on its own; make it a fixed joint or drop the <mimic> and give it its own motion)",
+                 parser.CurrentLineNumber)
 
     def check_numbers(text: str, count: int, tag: str, attribute: str, line: int) -> None:
         parts = text.split()
