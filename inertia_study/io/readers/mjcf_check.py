@@ -15,7 +15,7 @@ from xml.parsers import expat
 from inertia_study.errors import DescriptionError, where
 from inertia_study.io.readers.urdf_check import read_description
 
-NUMERIC = {  # element -> attribute -> how many numbers (None: one or more)
+NUMERIC: dict[str, dict[str, int | None]] = {  # element -> attribute -> how many numbers (None: one or more)
     "body": {"pos": 3, "quat": 4, "euler": 3, "axisangle": 4, "xyaxes": 6, "zaxis": 3},
     "inertial": {"pos": 3, "quat": 4, "euler": 3, "axisangle": 4, "mass": 1, "diaginertia": 3, "fullinertia": 6},
     "joint": {"pos": 3, "axis": 3, "range": 2, "ref": 1, "damping": None, "armature": None, "stiffness": None},
