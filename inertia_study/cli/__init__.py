@@ -70,7 +70,7 @@ def user_errors(func: Callable[..., Any]) -> Callable[..., Any]:
 
 def _register() -> None:
     # each module adds its commands to ``app``
-    from inertia_study.cli import analyze, methods, report, robots, trajectory, view  # noqa: F401
+    from inertia_study.cli import analyze, methods, recover, report, robots, trajectory, view  # noqa: F401
 
 
 _register()

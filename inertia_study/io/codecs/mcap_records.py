@@ -26,7 +26,7 @@ import io
 import re
 import struct
 import zlib
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import BinaryIO, Protocol
 
@@ -35,13 +35,16 @@ from mcap.data_stream import ReadDataStream, RecordBuilder
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import (
+    Attachment,
     AttachmentIndex,
     Channel,
     Chunk,
     ChunkIndex,
     DataEnd,
     Footer,
+    Header,
     McapRecord,
+    Metadata,
     MetadataIndex,
     Schema,
     Statistics,
@@ -441,3 +444,73 @@ def _run_length(buffer: np.ndarray, position: int, length: int, size: int) -> in
             return run + int(np.argmin(same))
         run += len(candidates)
         batch *= 4
+
+
+def iter_records(handle: BinaryIO, size: int) -> Iterator[tuple[int, int, bytes]]:
+    """``(opcode, file offset, record bytes)`` of each complete top-level record after the magic.
+
+    ``handle`` is positioned after the magic of a file of ``size`` bytes; the walk stops at
+    the first record cut short (a killed writer's last one), without reading it.
+    """
+    position = len(MAGIC)
+    while True:
+        head = handle.read(RECORD_HEADER)
+        if len(head) < RECORD_HEADER:
+            return
+        opcode, length = struct.unpack("<BQ", head)
+        if position + RECORD_HEADER + length > size:
+            return
+        body = handle.read(length)
+        if len(body) < length:
+            return
+        yield opcode, position, head + body
+        position += RECORD_HEADER + length
+
+
+def parse_record(record: bytes) -> McapRecord | None:
+    """The mcap record class of one record's bytes (header included); None for an opcode mcap does not parse."""
+    opcode = record[0]
+    stream = ReadDataStream(io.BytesIO(record[RECORD_HEADER:]))
+    classes = {Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.CHUNK: Chunk, Opcode.METADATA: Metadata,
+               Opcode.ATTACHMENT: Attachment, Opcode.HEADER: Header}
+    cls = classes.get(opcode)
+    return cls.read(stream) if cls is not None else None
+
+
+def record_starts(data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """``(opcodes, starts)`` of the records in a decompressed chunk, in order (a record cut short ends the list).
+
+    A plain walk (one struct read per record): chunks of interleaved topics have no long runs
+    of equal records for :func:`walk_chunk` to batch.
+    """
+    opcodes, starts = [], []
+    position, size, unpack = 0, len(data), struct.Struct("<BQ").unpack_from
+    while position + RECORD_HEADER <= size:
+        opcode, length = unpack(data, position)
+        if position + RECORD_HEADER + length > size:
+            break
+        opcodes.append(opcode)
+        starts.append(position)
+        position += RECORD_HEADER + length
+    return np.array(opcodes, dtype=np.uint8), np.array(starts, dtype=np.int64)
+
+
+def message_index_of(buffer: np.ndarray, starts: np.ndarray, position: int) -> tuple[bytes, dict[int, int], dict[int, int]]:
+    """The MessageIndex records of a chunk's messages (records at ``starts`` of the decompressed ``buffer``).
+
+    Returns the bytes (written at file offset ``position``), the offset of each channel's
+    record and the number of messages of each channel.
+    """
+    channel = message_field(buffer, starts, "channel_id")
+    log_time = message_field(buffer, starts, "log_time")
+    parts: list[bytes] = []
+    offsets: dict[int, int] = {}
+    counts: dict[int, int] = {}
+    for channel_id in np.unique(channel):
+        mine = channel == channel_id
+        data, where = message_index_records(log_time[mine], {int(channel_id): starts[mine]}, position)
+        offsets.update(where)
+        counts[int(channel_id)] = int(mine.sum())
+        parts.append(data)
+        position += len(data)
+    return b"".join(parts), offsets, counts
