@@ -28,7 +28,7 @@ import struct
 import zlib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from typing import BinaryIO, Protocol
+from typing import Any, BinaryIO, Protocol
 
 import numpy as np
 from mcap.data_stream import ReadDataStream, RecordBuilder
@@ -467,11 +467,11 @@ def iter_records(handle: BinaryIO, size: int) -> Iterator[tuple[int, int, bytes]
         position += RECORD_HEADER + length
 
 
-def parse_record(record: bytes) -> McapRecord | None:
+def parse_record(record: bytes) -> Any:
     """The mcap record class of one record's bytes (header included); None for an opcode mcap does not parse."""
     opcode = record[0]
     stream = ReadDataStream(io.BytesIO(record[RECORD_HEADER:]))
-    classes = {Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.CHUNK: Chunk, Opcode.METADATA: Metadata,
+    classes: dict[int, Any] = {Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.CHUNK: Chunk, Opcode.METADATA: Metadata,
                Opcode.ATTACHMENT: Attachment, Opcode.HEADER: Header}
     cls = classes.get(opcode)
     return cls.read(stream) if cls is not None else None

@@ -23,6 +23,7 @@ import sys
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -127,8 +128,8 @@ class _McapCopy:
 
         self.out = out
         self.position = 0
-        self.schemas: dict[int, object] = {}
-        self.channels: dict[int, object] = {}
+        self.schemas: dict[int, Any] = {}
+        self.channels: dict[int, Any] = {}
         self.chunk_indexes: list = []
         self.attachment_indexes: list = []
         self.metadata_indexes: list = []
@@ -176,9 +177,10 @@ class _McapCopy:
 
         chunk = parse_record(record)
         data = decompress(chunk)  # IncompleteChunk when cut short or corrupt
-        if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raw = data.tobytes()
+        if chunk.uncompressed_crc and zlib.crc32(raw) != chunk.uncompressed_crc:
             raise _Corrupt(f"chunk CRC mismatch at byte {self.position}")
-        opcodes, starts = record_starts(data.tobytes())
+        opcodes, starts = record_starts(raw)
         for inner in np.flatnonzero(opcodes != Opcode.MESSAGE):  # schemas and channels may sit in a chunk
             begin = int(starts[inner])
             end = int(starts[inner + 1]) if inner + 1 < len(starts) else len(data)
