@@ -97,8 +97,9 @@ def test_values_no_motion_has_are_refused(tmp_path):
 
 @pytest.mark.parametrize("drive, fragment", [
     ("{gear_ratio: 1e-300, rotor_inertia: 1e-4}", "drive of joint 'A2': gear_ratio 1e-300 is out of range"),
-    ("{gear_ratio: -1e300}", "gear_ratio -1e+300 is out of range: |r| must be between 1e-06 and 1e+06"),
-    ("{gear_ratio: 100, rotor_inertia: 1e300}", "rotor_inertia 1e+300 kg m^2 times gear_ratio^2 is 1e+304"),
+    ("{gear_ratio: -1e9}", "is out of range: |r| must be between 1e-06 and 1e+06"),
+    ("{gear_ratio: -1e300}", "'gear_ratio' is -1e+300: beyond 1e+12"),
+    ("{gear_ratio: 1e6, rotor_inertia: 1e3}", "rotor_inertia 1000.0 kg m^2 times gear_ratio^2 is 1e+15"),
 ])
 def test_gear_ratios_that_overflow_the_motor_frame_are_refused(write, drive, fragment):
     drives = write("d.yaml", f"drives:\n  A2: {drive}\n")

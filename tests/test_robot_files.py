@@ -83,3 +83,17 @@ def test_an_existing_include_is_refused_rather_than_dropped(write, tmp_path):
     (tmp_path / "part.xml").write_text("<mujoco/>")
     assert_one_line_error(run("robot", write("inc.xml", mjcf(extra='<include file="part.xml"/>'))),
                           "included files are not read by Pinocchio's MJCF parser")
+
+
+def test_the_joint_limit_is_checked_before_pinocchio_builds_the_model(write, monkeypatch):
+    monkeypatch.setenv("INERTIA_STUDY_MAX_JOINTS", "1")
+    assert_one_line_error(run("robot", write("two.urdf", urdf())), "two.urdf:6: the model has at least 2 joints",
+                          "more than the limit of 1 (set INERTIA_STUDY_MAX_JOINTS")
+    assert_one_line_error(run("robot", write("two.xml", mjcf())), "two.xml:8: the model has at least 2 joints")
+    assert_one_line_error(run("robot", "rl15"), "the robot has 6 joints, more than the limit of 1")
+
+
+def test_two_mjcf_joints_of_one_name_are_refused(write):
+    text = mjcf().replace('<joint name="j2"', '<joint name="j1"')
+    assert_one_line_error(run("robot", write("same.xml", text)), "same.xml:8: invalid MJCF in joint 'j1'",
+                          "a second joint named 'j1' (the first is on line 4)")

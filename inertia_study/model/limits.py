@@ -14,6 +14,9 @@ from dataclasses import dataclass
 
 from inertia_study.errors import InertiaStudyError
 
+MAX_MAGNITUDE = 1e12  # largest |value| in SI units of a physical input (mass, length, inertia, q, qd, qdd):
+# no robot has more, and products and squares of larger ones overflow
+
 
 class LimitExceeded(InertiaStudyError, ValueError):
     """An input that asks for more than a limit allows (the message names the limit and how to raise it).
@@ -94,6 +97,7 @@ MAX_YAML_BYTES = Limit("max_yaml_bytes", 4 << 20, "bytes")
 MAX_YAML_DEPTH = Limit("max_yaml_depth", 64, "levels of nesting")
 MAX_YAML_NODES = Limit("max_yaml_nodes", 200_000, "YAML nodes once aliases are expanded")
 MAX_XML_BYTES = Limit("max_xml_bytes", 64 << 20, "bytes")
+MAX_JOINTS = Limit("max_joints", 100, "joints")  # H is (chunk, n, n): 16384 x 100 x 100 doubles = 1.3 GB
 MAX_SYMBOLIC_JOINTS = Limit("max_symbolic_joints", 7, "joints")
 
-LIMITS = (MAX_SAMPLES, MAX_YAML_BYTES, MAX_YAML_DEPTH, MAX_YAML_NODES, MAX_XML_BYTES, MAX_SYMBOLIC_JOINTS)
+LIMITS = (MAX_SAMPLES, MAX_YAML_BYTES, MAX_YAML_DEPTH, MAX_YAML_NODES, MAX_XML_BYTES, MAX_JOINTS, MAX_SYMBOLIC_JOINTS)

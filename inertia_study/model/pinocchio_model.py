@@ -9,6 +9,7 @@ import pinocchio as pin
 
 from inertia_study.errors import DescriptionError, UnsupportedModel
 from inertia_study.model.drives import Drives
+from inertia_study.model.limits import MAX_JOINTS, MAX_MAGNITUDE
 from inertia_study.model.robot import Robot
 
 REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
@@ -59,6 +60,7 @@ def robot_from_model(model: pin.Model, *, name: str, kind: str, source: Path | N
         vel = model.velocityLimit[joint.idx_v]
         if np.isfinite(vel) and 0 < vel < 1e10:
             velocity[axis] = vel
+    MAX_JOINTS.check(len(names), f"{source or name}: the model has ")
     if not names:
         raise DescriptionError(f"{source or name}: the model has no movable joint (only fixed ones): there is no "
                                "inertia matrix to study")
@@ -84,6 +86,12 @@ def check_inertias(model: pin.Model, where: Path | str) -> None:
     """Reject bodies with negative mass or a rotational inertia that is not positive definite."""
     for jid in range(1, model.njoints):
         inertia = model.inertias[jid]
+        values = np.r_[inertia.mass, inertia.lever, inertia.inertia.ravel()]
+        if not np.all(np.abs(values) <= MAX_MAGNITUDE):
+            raise DescriptionError(
+                f"{where}: the bodies on joint {model.names[jid]!r} have a mass, centre of mass or inertia beyond "
+                f"{MAX_MAGNITUDE:g} in SI units (mass {inertia.mass:.3g} kg): not a robot's link"
+            )
         moments = np.linalg.eigvalsh(inertia.inertia)
         if inertia.mass < 0 or (inertia.mass > 0 and moments.min() <= 1e-12 * max(1.0, moments.max())):
             raise DescriptionError(

@@ -12,11 +12,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from inertia_study.errors import TrajectoryError
+from inertia_study.model.limits import MAX_MAGNITUDE
 
 DERIVATIVE_HALF_WIDTH = 3  # samples either side of the local fit (a 7-sample window)
 DERIVATIVE_DEGREE = 3  # cubic: exact for cubic motion, unbiased qdd for quadratic motion
 MIN_STEP = 1e-9  # [s] the smallest time step: MCAP's resolution; smaller ones overflow the derivatives
-MAX_MAGNITUDE = 1e12  # largest |q|, |qd|, |qdd| in SI units: beyond it products with H overflow, no motion has it
 _CHUNK = 65536
 
 

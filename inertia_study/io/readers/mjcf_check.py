@@ -14,6 +14,7 @@ from xml.parsers import expat
 
 from inertia_study.errors import DescriptionError, where
 from inertia_study.io.readers.urdf_check import read_description
+from inertia_study.model.limits import MAX_JOINTS
 
 NUMERIC: dict[str, dict[str, int | None]] = {  # element -> attribute -> how many numbers (None: one or more)
     "body": {"pos": 3, "quat": 4, "euler": 3, "axisangle": 4, "xyaxes": 6, "zaxis": 3},
@@ -42,8 +43,19 @@ def check_mjcf(path: Path) -> None:
         context = f" in {owners[-1]}" if owners else ""
         raise DescriptionError(f"{where(path, parser.CurrentLineNumber)}invalid MJCF{context}: {message}")
 
+    names: dict[tuple[str, str], int] = {}
+    joints = [0]
+
     def start(tag: str, attrs: dict[str, str]) -> None:
         stack.append((tag, attrs.get("name") if tag in NAMED else None))
+        if tag in ("body", "joint") and "name" in attrs:
+            first = names.setdefault((tag, attrs["name"]), parser.CurrentLineNumber)
+            if first != parser.CurrentLineNumber:
+                fail(f"a second {tag} named {attrs['name']!r} (the first is on line {first})")
+        if tag in ("joint", "freejoint"):
+            joints[0] += 1
+            if joints[0] > MAX_JOINTS.value():
+                MAX_JOINTS.check(joints[0], f"{where(path, parser.CurrentLineNumber)}the model has at least ")
         if tag == "include":
             included = path.parent / attrs.get("file", "")
             if not attrs.get("file") or not included.is_file():

@@ -27,7 +27,8 @@ import pinocchio as pin
 from inertia_study.io.readers.drives_yaml import drives_from_blocks, parse_drive
 from inertia_study.io.readers.yaml_loader import Mapping, load_yaml
 from inertia_study.model.dh import dh_split
-from inertia_study.model.pinocchio_model import check_moving_mass
+from inertia_study.model.limits import MAX_JOINTS
+from inertia_study.model.pinocchio_model import check_inertias, check_moving_mass
 from inertia_study.model.robot import Robot
 
 TOP_FIELDS = {"name", "description", "convention", "angle_unit", "gravity", "joints", "sources",
@@ -190,6 +191,8 @@ def load_robot_yaml(path: Path) -> Robot:
     model.addFrame(pin.Frame("tool", parent, parent, post, pin.FrameType.OP_FRAME))
     model.lowerPositionLimit = np.array(lower)
     model.upperPositionLimit = np.array(upper)
+    MAX_JOINTS.check(len(names), f"{path}: the robot has ")
+    check_inertias(model, path)
     check_moving_mass(model, path)
     joint_names = tuple(names)
     return Robot(

@@ -13,7 +13,7 @@ from pathlib import Path
 from xml.parsers import expat
 
 from inertia_study.errors import DescriptionError, where
-from inertia_study.model.limits import MAX_XML_BYTES
+from inertia_study.model.limits import MAX_JOINTS, MAX_XML_BYTES
 
 NUMERIC = {  # element -> attributes that must be numbers, and how many each
     "origin": {"xyz": 3, "rpy": 3},
@@ -41,8 +41,14 @@ def check_urdf(path: Path) -> None:
     parser = expat.ParserCreate()
     stack: list[tuple[str, str | None]] = []
 
+    joints = [0]
+
     def start(tag: str, attrs: dict[str, str]) -> None:
         owner = attrs.get("name") if tag in ("link", "joint") else None
+        if tag == "joint" and attrs.get("type") != "fixed":
+            joints[0] += 1
+            if joints[0] > MAX_JOINTS.value():
+                MAX_JOINTS.check(joints[0], f"{where(path, parser.CurrentLineNumber)}the model has at least ")
         stack.append((tag, owner))
         for attribute, count in NUMERIC.get(tag, {}).items():
             if attribute in attrs:

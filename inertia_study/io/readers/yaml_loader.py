@@ -29,7 +29,7 @@ from typing import Any, NoReturn
 import yaml
 
 from inertia_study.errors import DescriptionError, where
-from inertia_study.model.limits import MAX_YAML_BYTES, MAX_YAML_DEPTH, MAX_YAML_NODES
+from inertia_study.model.limits import MAX_MAGNITUDE, MAX_YAML_BYTES, MAX_YAML_DEPTH, MAX_YAML_NODES
 
 INT_TAG = "tag:yaml.org,2002:int"
 FLOAT_TAG = "tag:yaml.org,2002:float"
@@ -120,7 +120,7 @@ _SHORT = _short_repr()
 
 
 def to_number(value: Any, mapping: Mapping, key: str) -> float:
-    """``value`` as a finite float, or an error located at ``key``."""
+    """``value`` as a finite float within :data:`~inertia_study.model.limits.MAX_MAGNITUDE`, or an error at ``key``."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise mapping.fail(key, f"{key!r} must be a number, found {shown(value)}")
     try:
@@ -129,6 +129,9 @@ def to_number(value: Any, mapping: Mapping, key: str) -> float:
         raise mapping.fail(key, f"{key!r} is too large for a number: {shown(value, 30)}") from None
     if not math.isfinite(number):
         raise mapping.fail(key, f"{key!r} must be finite, found {value!r}")
+    if abs(number) > MAX_MAGNITUDE:
+        raise mapping.fail(key, f"{key!r} is {number:.3g}: beyond {MAX_MAGNITUDE:g}, more than any robot's "
+                                "quantity in SI units")
     return number
 
 
