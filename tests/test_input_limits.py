@@ -128,3 +128,11 @@ def test_a_30_joint_robot_is_refused_by_the_closed_form(write, method):
 
 def test_methods_with_too_many_samples_is_refused():
     assert_one_line_error(quick(run("methods", "--samples", "1000000000000")), "1000000000000 samples, more than the limit")
+
+
+def test_option_values_beyond_any_machine_are_one_line(tmp_path):
+    assert_one_line_error(run("export", "--trajectory", DEMO, "-o", tmp_path / "m.json", "--bandwidth-hz", "1e300"),
+                          "bandwidth must be > 0 rad/s (and at most 1e+12)")
+    out = tmp_path / "w.mcap"
+    assert run("trajectory", "generate", ROOT / "trajectories" / "rl15-workspace.yaml", "-o", out).exit_code == 0
+    assert_one_line_error(run("analyze", "--trajectory", out, "--resample", "1e300"), "keeps 1 sample")

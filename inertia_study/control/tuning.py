@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from inertia_study.errors import InertiaStudyError
+from inertia_study.model.limits import MAX_MAGNITUDE
 
 CONTROLLERS = ("pd", "pid")
 
@@ -45,14 +46,14 @@ class Gains:
 
 
 def check_request(bandwidth: float, damping: float, controller: str, integral_ratio: float = 1.0) -> None:
-    """Reject a bandwidth <= 0, a damping <= 0, an unknown controller or integral ratio <= 0."""
-    if not (np.isfinite(bandwidth) and bandwidth > 0):
-        raise TuningError(f"bandwidth must be > 0 rad/s, found {bandwidth!r}")
-    if not (np.isfinite(damping) and damping > 0):
-        raise TuningError(f"damping must be > 0, found {damping!r}")
+    """Reject a bandwidth <= 0, a damping <= 0, an unknown controller or integral ratio <= 0 (or any beyond 1e12)."""
+    if not (np.isfinite(bandwidth) and 0 < bandwidth <= MAX_MAGNITUDE):
+        raise TuningError(f"bandwidth must be > 0 rad/s (and at most {MAX_MAGNITUDE:g}), found {bandwidth!r}")
+    if not (np.isfinite(damping) and 0 < damping <= MAX_MAGNITUDE):
+        raise TuningError(f"damping must be > 0 (and at most {MAX_MAGNITUDE:g}), found {damping!r}")
     if controller not in CONTROLLERS:
         raise TuningError(f"controller must be one of {', '.join(CONTROLLERS)}, found {controller!r}")
-    if not (np.isfinite(integral_ratio) and integral_ratio > 0):
+    if not (np.isfinite(integral_ratio) and 0 < integral_ratio <= MAX_MAGNITUDE):
         raise TuningError(f"integral ratio must be > 0, found {integral_ratio!r}")
 
 

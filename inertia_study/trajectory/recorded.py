@@ -225,6 +225,9 @@ def resample(t: np.ndarray, q: np.ndarray, qd: np.ndarray | None, period: float,
     MAX_SAMPLES.check(count if np.isfinite(count) else np.inf,
                       f"{context}resampling {t[-1] - t[0]:.6g} s every {{resample_period={period:.6g}}} s would make ",
                       parameters=("resample_period",))
+    if count < 2:
+        raise TrajectoryError(f"{context}resampling {t[-1] - t[0]:.6g} s every {{resample_period={period:.6g}}} s "
+                              "keeps 1 sample; a trajectory needs at least 2", parameters=("resample_period",))
     grid = t[0] + period * np.arange(int(np.floor((t[-1] - t[0]) / period + 1e-9)) + 1)
     interp = lambda values: np.column_stack([np.interp(grid, t, values[:, i]) for i in range(values.shape[1])])  # noqa: E731
     return grid, interp(q), (interp(qd) if qd is not None else None)
