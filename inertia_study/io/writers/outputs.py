@@ -127,7 +127,16 @@ def stale_partials(folder: Path) -> list[Path]:
     except OSError:
         return []
     found = [Path(folder) / name for name in names if is_partial(Path(name))]
-    return [path for path in found if not in_use(path)]
+    return [path for path in found if _plain_entry(path) and not in_use(path)]
+
+
+def _plain_entry(path: Path) -> bool:
+    """A regular file or a folder itself (not a symlink, device or pipe that merely has a partial's name)."""
+    try:
+        mode = os.lstat(path).st_mode
+    except OSError:
+        return False
+    return stat.S_ISREG(mode) or stat.S_ISDIR(mode)
 
 
 def _lock(handle: int) -> None:
