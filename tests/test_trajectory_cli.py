@@ -193,7 +193,7 @@ def test_bad_period(tmp_path, period):
 def test_bad_outputs(tmp_path, program):
     assert_one_line_error(run("trajectory", "generate", program, "-o", tmp_path / "x.txt"), "unsupported output format '.txt'")
     (tmp_path / "plain").write_text("a file, not a folder")
-    assert_one_line_error(run("trajectory", "generate", program, "-o", tmp_path / "plain" / "x.csv"), "cannot write")
+    assert_one_line_error(run("trajectory", "generate", program, "-o", tmp_path / "plain" / "x.csv"), "plain is a file")
     assert_one_line_error(run("trajectory", "generate", tmp_path / "none.yaml", "-o", tmp_path / "x.csv"), "no such program file")
 
 

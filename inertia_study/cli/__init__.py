@@ -161,7 +161,17 @@ def user_errors(func: Callable[..., Any]) -> Callable[..., Any]:
 
 def _register() -> None:
     # each module adds its commands to ``app``
-    from inertia_study.cli import analyze, bounds, methods, report, robots, simulate, trajectory, view  # noqa: F401
+    from inertia_study.cli import (  # noqa: F401
+        analyze,
+        bounds,
+        methods,
+        recover,
+        report,
+        robots,
+        simulate,
+        trajectory,
+        view,
+    )
 
 
 _register()

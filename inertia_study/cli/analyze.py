@@ -27,6 +27,7 @@ from inertia_study.cli.load_options import (
     payload_summary,
     sweep_masses,
 )
+from inertia_study.cli.outputs import check_outputs, run_inputs
 from inertia_study.cli.trajectory_options import (
     Base,
     End,
@@ -77,7 +78,7 @@ def analyze(
     mcap: Annotated[Path | None, typer.Option(help="Record to MCAP (ROS 2 cdr, for Foxglove and rerun) and a Foxglove layout beside it.")] = None,
     rrd: Annotated[Path | None, typer.Option(help="Record to a rerun .rrd with its dashboard (matrix of --frame).")] = None,
     spawn: Annotated[bool, typer.Option(help="Open the rerun viewer on the recording.")] = False,
-    force: Annotated[bool, typer.Option(help="Overwrite existing recordings.")] = False,
+    force: Annotated[bool, typer.Option(help="Overwrite existing outputs (-o, --mcap, --rrd).")] = False,
     cartesian: Annotated[bool, typer.Option(
         help="Also the operational-space inertia at the tool, Lambda = (J H^-1 J^T)^-1, and its 3x3 translational block.")] = False,
     tool_frame: Annotated[str | None, typer.Option(
@@ -121,9 +122,9 @@ def analyze(
 
     check_choice(frame, FRAMES, "--frame")
     check_choice(method, list(BACKENDS), "--method")
-    if output is not None:
-        check_output(output, force=True)
     options = trajectory_options(topic, fix, time, resample, start, end)
+    check_outputs([output, mcap, rrd, layout_for(mcap)], inputs=run_inputs(robot_spec, trajectory_file, drives),
+                  force=force)
     masses = sweep_masses(payload_sweep)
     loads = loads_of(gravity, wrench, wrench_frame, coulomb_speed)
     if tool_frame is not None and not cartesian:
@@ -192,6 +193,7 @@ def analyze(
     if output is None:
         print(text)
     else:
+        check_output(output, inputs=[robot.source, robot.drives.source], force=True)  # existence checked above
         write_text_atomic(output, text + "\n")
         wrote(output)
 
@@ -222,6 +224,15 @@ def profile_table(stages, wall: float) -> str:
 
     note = "stages on other threads (MCAP compress, MCAP write, rrd write) overlap the others"
     return "profile\n" + table(["stage", "busy [s]", "of wall", "calls"], rows) + f"\n{note}"
+
+
+def layout_for(mcap: Path | None) -> Path | None:
+    """The Foxglove layout written beside an MCAP recording."""
+    if mcap is None:
+        return None
+    from inertia_study.io.writers.foxglove_layout import layout_path
+
+    return layout_path(mcap)
 
 
 def command_line(ctx: typer.Context) -> str:

@@ -31,6 +31,7 @@ from inertia_study.cli.load_options import (
     payload_summary,
     sweep_masses,
 )
+from inertia_study.cli.outputs import check_outputs, run_inputs, warn_stale
 from inertia_study.cli.trajectory_options import (
     Base,
     End,
@@ -67,6 +68,7 @@ ControlPeriod = Annotated[float, typer.Option(
 Damping = Annotated[float, typer.Option(help="Damping ratio of the per-axis controllers.")]
 Controller = Annotated[str, typer.Option(help="pd or pid.")]
 StrictLimits = Annotated[bool, typer.Option(help="Positions outside joint limits are an error, not a warning.")]
+Force = Annotated[bool, typer.Option(help="Replace an existing output.")]
 
 
 def run_study(robot_spec: str | None, trajectory_file: Path, drives: Path | None, method: str, strict_limits: bool,
@@ -166,15 +168,14 @@ def export(
     base: Base = "auto",
     payload: PayloadOption = None,
     payload_frame: PayloadFrame = None,
+    force: Force = False,
 ) -> None:
     """Write MODEL.json: the simplified inertia model, per-axis plants and tuned controllers for python-control."""
     from inertia_study.control.export import EXPORT_FRAMES, build_export
     from inertia_study.control.tuning import check_request
     from inertia_study.io.model_json import write_model
-    from inertia_study.io.writers.outputs import check_output
-
     check_choice(frame, EXPORT_FRAMES, "--frame")
-    check_output(output, force=True)
+    check_outputs([output], inputs=run_inputs(robot_spec, trajectory_file, drives), force=force)
     check_request(2 * np.pi * bandwidth_hz, damping, controller, filter_ratio=filter_ratio)
     if dt is not None:
         warn("--dt is deprecated: use --control-period (the period of the sampled controller and plants)")
@@ -197,7 +198,7 @@ def export(
 @user_errors
 def report(
     ctx: typer.Context,
-    output: Annotated[Path, typer.Option("-o", "--output", help="Report folder to write (replaced if it holds a report).")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Report folder to write (an earlier report is replaced with --force).")],
     robot_spec: RobotOption = None,
     trajectory_file: TrajectoryOption = DEFAULT_TRAJECTORY,
     drives: DrivesOption = None,
@@ -236,13 +237,15 @@ def report(
     wrench_frame: WrenchFrame = None,
     gravity: Gravity = None,
     coulomb_speed: CoulombSpeed = None,
+    force: Force = False,
 ) -> None:
     """Coupling report: Table 1, Fig. 3-style plots, coupling flags, simplified-model errors, pole spread, torques, drive check."""
     from inertia_study.control.tuning import check_request
     from inertia_study.io.writers.report import build_report, check_report_target, write_report
 
     check_choice(frame, FRAMES, "--frame")
-    check_report_target(output)
+    check_report_target(output, inputs=run_inputs(robot_spec, trajectory_file, drives), force=force)
+    warn_stale([output.parent])
     check_request(2 * np.pi * bandwidth_hz, damping, controller, filter_ratio=filter_ratio)
     options = simulation_options(control_period=control_period, bandwidth_hz=bandwidth_hz, damping=damping,
                                  controller=controller, filter_ratio=filter_ratio, compensation=compensation,

@@ -10,6 +10,7 @@ import typer
 
 from inertia_study.cli import app, user_errors, warn
 from inertia_study.cli.console import wrote
+from inertia_study.cli.outputs import check_outputs, run_inputs
 from inertia_study.cli.trajectory_options import (
     Base,
     End,
@@ -48,6 +49,7 @@ def generate(
     drives: DrivesOption = None,
     topic: Annotated[str, typer.Option(help="MCAP topic to write.")] = "/joint_states",
     base: Base = "auto",
+    force: Annotated[bool, typer.Option(help="Replace an existing output file.")] = False,
 ) -> None:
     """Run a motion program and write its trajectory (exact velocities and accelerations)."""
     from inertia_study.io.readers.program_yaml import read_program
@@ -60,6 +62,7 @@ def generate(
         raise OutputError(f"{output}: unsupported output format {output.suffix!r} (use .csv or .mcap)")
     if not program.is_file():
         raise ProgramError(f"{program}: no such program file")
+    check_outputs([output], inputs=run_inputs(robot_spec, program, drives), force=force)
     spec, told, assumed = robot_choice(program, robot_spec, DEFAULT_ROBOT)
     robot = load_robot(spec, drives=drives, base=base)
     result = generate_program(read_program(program, robot), robot)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from inertia_study.errors import TrajectoryError
+from inertia_study.model.limits import MAX_MAGNITUDE
 from inertia_study.stages import stage
 
 DERIVATIVE_HALF_WIDTH = 3  # samples either side of the local fit (a 7-sample window)
@@ -79,6 +80,12 @@ def check_time(t: np.ndarray, context: str = "") -> None:
         k = int(np.flatnonzero(steps <= 0)[0]) + 1
         raise TrajectoryError(
             f"{context}time must be strictly increasing: sample {k} at t = {t[k]:.9g} s follows t = {t[k - 1]:.9g} s"
+        )
+    if np.any(steps < MIN_STEP):
+        k = int(np.flatnonzero(steps < MIN_STEP)[0]) + 1
+        raise TrajectoryError(
+            f"{context}time steps must be at least {MIN_STEP:g} s: sample {k} at t = {t[k]:.9g} s comes "
+            f"{steps[k - 1]:.3g} s after the one before (are the times in seconds?)"
         )
 
 
@@ -222,6 +229,14 @@ def make_trajectory(
         if array is not None and not np.all(np.isfinite(array)):
             k, axis = np.argwhere(~np.isfinite(array))[0]
             raise TrajectoryError(f"{context}{name} of joint {joint_names[axis]!r} is not finite at sample {k}")
+    with np.errstate(all="ignore"):  # an overflow is found and named below
+        qd, qdd, how = _derive(t, q, qd, qdd, half_width)
+    check_magnitudes(t, {"q": q, "qd": qd, "qdd": qdd}, joint_names, context, derived=how != "given")
+    return Trajectory(t=t, q=q, qd=qd, qdd=qdd, joint_names=tuple(joint_names), source=source, derivatives=how)
+
+
+def _derive(t, q, qd, qdd, half_width: int) -> tuple[np.ndarray, np.ndarray, str]:
+    """The missing derivatives, and how they were obtained."""
     how = "given"
     if qd is None:
         with stage("derivatives"):
@@ -235,7 +250,21 @@ def make_trajectory(
         with stage("derivatives"):
             qdd, _ = local_polynomial_derivatives(t, qd, half_width=half_width)
         how = f"qd given; qdd derived: local cubic least-squares fit of qd over {2 * half_width + 1} samples"
-    return Trajectory(t=t, q=q, qd=qd, qdd=qdd, joint_names=tuple(joint_names), source=source, derivatives=how)
+    return qd, qdd, how
+
+
+def check_magnitudes(t: np.ndarray, arrays: dict[str, np.ndarray], joint_names: tuple[str, ...], context: str,
+                     derived: bool) -> None:
+    """Raise unless every value is finite and within :data:`MAX_MAGNITUDE` (no motion has more)."""
+    for name, array in arrays.items():
+        bad = ~(np.abs(array) <= MAX_MAGNITUDE)
+        if bad.any():
+            k, axis = np.argwhere(bad)[0]
+            how = " once derived from the positions" if derived and name != "q" else ""
+            raise TrajectoryError(
+                f"{context}{name} of joint {joint_names[axis]!r} is {array[k, axis]:.3g} at sample {k} "
+                f"(t = {t[k]:.6g} s){how}: beyond {MAX_MAGNITUDE:g} in SI units, not a motion (wrong units or time steps?)"
+            )
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ import numpy as np
 
 from inertia_study.errors import JointNotFound
 from inertia_study.io.readers.yaml_loader import Mapping, load_yaml
-from inertia_study.model.drives import RPM, Drives
+from inertia_study.model.drives import RPM, Drives, referral_problem
 
 DRIVE_FIELDS = {
     "gear_ratio",
@@ -61,6 +61,9 @@ def parse_drive(block: Mapping, joint: str) -> dict[str, float]:
     ):
         if values[key] < 0:
             raise block.fail(label, f"{label} of joint {joint!r} must be >= 0, found {values[key]}")
+    problem = referral_problem(gear, values["rotor_inertia"])
+    if problem:
+        raise block.fail("gear_ratio", f"drive of joint {joint!r}: {problem}")
     for key, label in (
         ("rated_torque", "rated_torque"),
         ("max_torque", "max_torque"),
@@ -95,7 +98,7 @@ def drives_from_blocks(
 def load_drives(path: Path, joint_names: tuple[str, ...]) -> Drives:
     """Read a drives overlay for a model with ``joint_names``."""
     data = load_yaml(path)
-    data.check_keys({"source", "drives", "note", "robot"}, "a drives file")
+    data.check_keys({"source", "drives", "note", "robot"}, "a drives file", anchors=True)
     table = data.require("drives", "a drives file")
     if not isinstance(table, Mapping):
         raise data.fail("drives", "'drives' must map joint names to drive blocks")
