@@ -10,6 +10,7 @@ import numpy as np
 import typer
 
 from inertia_study.analysis.statistics import ElementStats, study_inertia
+from inertia_study.analysis.summary import FRAME_MEANING, inertia_summary
 from inertia_study.cli import app, user_errors, warn
 from inertia_study.cli.trajectory_options import (
     End,
@@ -27,12 +28,6 @@ from inertia_study.io.tables import fmt, matrix_table, table
 from inertia_study.io.writers.outputs import check_output, write_text_atomic
 from inertia_study.model.drives import FRAMES
 from inertia_study.model.units import element_units
-
-FRAME_MEANING = {
-    "link": "link torque per link acceleration, H",
-    "paper": "motor torque per link acceleration, h_aij = h_ij / r_i (the RL15 paper's Eq. 3)",
-    "motor": "motor torque per motor acceleration, R^-1 H R^-1 (diagonal: effective motor inertia)",
-}
 
 
 def check_choice(value: str, choices: tuple[str, ...] | list[str], option: str) -> str:
@@ -92,7 +87,7 @@ def analyze(
     stats = link_stats.referred(robot.drives, frame)
     for note in robot.notes:
         warn(note)
-    text = json.dumps(summary(robot, trajectory, stats, method), indent=1) if json_out else report(robot, trajectory, stats)
+    text = json.dumps(inertia_summary(robot, trajectory, stats, method), indent=1) if json_out else report(robot, trajectory, stats)
     if output is None:
         print(text)
     else:
@@ -129,44 +124,6 @@ def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: s
     with open_recordings(robot, trajectory, mcap=mcap, rrd=rrd, frame=frame, metadata=metadata,
                          attachments=recording_attachments(robot, path)) as sinks:
         return study_inertia(robot, trajectory, method=method, sinks=sinks)
-
-
-def matrix_list(values: np.ndarray) -> list[list[float]]:
-    """Row-major nested lists of plain floats."""
-    return [[float(x) for x in row] for row in values]
-
-
-def summary(robot, trajectory, stats: ElementStats, method: str) -> dict:
-    """The JSON object of ``analyze --json``."""
-    diagonal = stats.diagonal()
-    out = {
-        "robot": robot.name,
-        "robot_source": str(robot.source) if robot.source else None,
-        "joint_names": list(robot.joint_names),
-        "frame": stats.frame,
-        "frame_meaning": FRAME_MEANING[stats.frame],
-        "units": element_units(robot, stats.frame),
-        "drives_known": [bool(k) for k in robot.drives.known],
-        "drives_source": robot.drives.source,
-        "method": method,
-        "trajectory": trajectory.source,
-        "derivatives": trajectory.derivatives,
-        "trajectory_notes": list(trajectory.notes),
-        "samples": trajectory.samples,
-        "duration_s": trajectory.duration,
-        "max_abs": matrix_list(stats.max_abs),
-        "min": matrix_list(stats.min),
-        "max": matrix_list(stats.max),
-        "mean": matrix_list(stats.mean),
-        "std": matrix_list(stats.std),
-        "diagonal": {key: [float(x) for x in value] for key, value in diagonal.items()},
-    }
-    if robot.base_dofs:  # floating base: Khalil's partitions A11, A12, A22
-        from inertia_study.analysis.floating import block_summary
-
-        out["base_dofs"] = robot.base_dofs
-        out["partitions"] = block_summary(stats, robot.base_dofs, robot.joint_names)
-    return out
 
 
 def report(robot, trajectory, stats: ElementStats) -> str:
