@@ -2,4 +2,5 @@
 
 from inertia_study.cli import main
 
-main()
+if __name__ == "__main__":  # not when a worker process started by `batch` re-imports this module
+    main()

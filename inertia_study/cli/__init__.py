@@ -39,6 +39,7 @@ FLAGS = {  # library parameter names (InertiaStudyError.parameters) -> the optio
     "resample_period": "--resample",
     "time": "--time",
     "topic": "--topic",
+    "workers": "--workers",
 }
 
 
@@ -70,7 +71,7 @@ def user_errors(func: Callable[..., Any]) -> Callable[..., Any]:
 
 def _register() -> None:
     # each module adds its commands to ``app``
-    from inertia_study.cli import analyze, methods, report, robots, trajectory, view  # noqa: F401
+    from inertia_study.cli import analyze, batch, methods, report, robots, trajectory, view  # noqa: F401
 
 
 _register()

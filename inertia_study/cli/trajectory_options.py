@@ -77,9 +77,8 @@ def load_inputs(robot_spec: str | None, trajectory_file: Path, drives: Path | No
     from inertia_study.cli import warn
     from inertia_study.errors import TrajectoryError
     from inertia_study.io.readers.robots import load_robot
-    from inertia_study.io.readers.trajectories import load_trajectory
+    from inertia_study.io.readers.trajectories import limit_messages, load_trajectory
     from inertia_study.io.resources import DEFAULT_ROBOT
-    from inertia_study.trajectory.trajectory import limit_violations
 
     robot = load_robot(robot_for(trajectory_file, robot_spec, DEFAULT_ROBOT), drives=drives)
     trajectory = load_trajectory(trajectory_file, robot, options)
@@ -87,11 +86,7 @@ def load_inputs(robot_spec: str | None, trajectory_file: Path, drives: Path | No
         warn(note)
     if not check_limits:
         return robot, trajectory
-    for axis, k, value, bound in limit_violations(trajectory.q, robot.lower, robot.upper):
-        message = (
-            f"{trajectory_file}: joint {robot.joint_names[axis]!r} leaves its limits at sample {k} "
-            f"(t = {trajectory.t[k]:.6g} s): {value:.6g} beyond {bound:.6g}"
-        )
+    for message in limit_messages(trajectory_file, robot, trajectory):
         if strict_limits:
             raise TrajectoryError(message)
         warn(message)

@@ -13,7 +13,7 @@ from pathlib import Path
 from inertia_study.errors import TrajectoryError
 from inertia_study.io.readers.trajectory_csv import read_csv_trajectory
 from inertia_study.model.robot import Robot
-from inertia_study.trajectory.trajectory import Trajectory, window_trajectory
+from inertia_study.trajectory.trajectory import Trajectory, limit_violations, window_trajectory
 
 READERS = {".csv": "CSV trajectory", ".yaml": "motion program", ".yml": "motion program", ".mcap": "rosbag2 MCAP recording"}
 
@@ -75,3 +75,12 @@ def load_trajectory(path: Path, robot: Robot, options: TrajectoryOptions | None 
     if options.start is None and options.end is None:
         return trajectory
     return window_trajectory(trajectory, options.start, options.end)
+
+
+def limit_messages(path: Path, robot: Robot, trajectory: Trajectory) -> list[str]:
+    """One line per joint-limit violation of ``trajectory`` (a warning, or an error when strict)."""
+    return [
+        f"{path}: joint {robot.joint_names[axis]!r} leaves its limits at sample {k} "
+        f"(t = {trajectory.t[k]:.6g} s): {value:.6g} beyond {bound:.6g}"
+        for axis, k, value, bound in limit_violations(trajectory.q, robot.lower, robot.upper)
+    ]

@@ -1,0 +1,82 @@
+"""The Dask cluster of a batch: a ``LocalCluster`` sized to the machine, or an existing scheduler."""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from inertia_study.errors import InertiaStudyError
+
+CONNECT_TIMEOUT = 5.0  # [s] to reach a scheduler
+WORKERS_TIMEOUT = 60.0  # [s] to wait for the workers asked for on an existing cluster
+
+
+class ClusterError(InertiaStudyError, ConnectionError):
+    """A scheduler that cannot be reached, or a cluster without the workers asked for."""
+
+
+def machine_cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def check_workers(workers: int | None) -> None:
+    """Refuse a worker count below 1."""
+    if workers is not None and workers < 1:
+        raise ClusterError(f"{{workers}} must be at least 1, found {workers}", parameters=("workers",))
+
+
+@contextmanager
+def dask_client(scheduler: str | None = None, *, workers: int | None = None,
+                timeout: float = CONNECT_TIMEOUT) -> Iterator[Any]:
+    """A ``distributed.Client``, closed (with its local cluster) when the block ends.
+
+    Args:
+        scheduler: ``tcp://HOST:PORT`` of a running scheduler; None starts a ``LocalCluster``
+            of ``workers`` single-threaded worker processes (default: one per core).
+        workers: local workers to start; with ``scheduler``, the workers to wait for.
+        timeout: seconds to reach ``scheduler``.
+
+    Raises:
+        ClusterError: the scheduler does not answer within ``timeout``, or the workers asked
+            for do not join within :data:`WORKERS_TIMEOUT`.
+
+    """
+    check_workers(workers)
+    from distributed import Client, LocalCluster
+
+    cluster = None
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=f"{timeout}s", set_as_default=False)
+        except (OSError, TimeoutError, ValueError, TypeError) as err:
+            text = " ".join(str(err).split())
+            raise ClusterError(f"cannot reach the Dask scheduler at {scheduler!r} within {timeout:g} s ({text})") from None
+    else:
+        cluster = LocalCluster(n_workers=workers or machine_cores(), threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+        client = Client(cluster, set_as_default=False)
+    try:
+        if scheduler is not None and workers:
+            try:
+                client.wait_for_workers(workers, timeout=WORKERS_TIMEOUT)
+            except TimeoutError:
+                have = len(client.scheduler_info(n_workers=-1)["workers"])
+                raise ClusterError(f"{{workers}} {workers} asked for, but the scheduler at {scheduler} has {have} "
+                                   f"after {WORKERS_TIMEOUT:g} s", parameters=("workers",)) from None
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def worker_count(client: Any) -> int:
+    """The workers connected to ``client``'s scheduler now."""
+    return len(client.nthreads())

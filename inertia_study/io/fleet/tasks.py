@@ -1,0 +1,165 @@
+"""What runs on a Dask worker: one recording in, one fleet row out.
+
+The task travels as a reference to :func:`study_recording` plus a small
+:class:`RecordingJob` (paths and options, a few hundred bytes); the recording itself is read
+by the worker from its path, so every worker must see the files under the same names. The
+robot is loaded once per worker process and kept in :data:`ROBOTS`, keyed by the robot's
+:class:`RobotSpec` (name or path, drives file, and the hash of their contents), so a worker
+studying 100 recordings loads it once.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import threading
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from inertia_study.analysis.coupling.study import CouplingOptions, study_coupling
+from inertia_study.analysis.fleet import failed_row, recording_row
+from inertia_study.dynamics.backends import DEFAULT_METHOD
+from inertia_study.errors import InertiaStudyError, TrajectoryError
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.io.readers.trajectories import TrajectoryOptions, limit_messages, load_trajectory
+from inertia_study.model.robot import Robot
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """Which robot to load, as ``load_robot`` takes it.
+
+    Attributes:
+        spec: a name or a path (as ``--robot``).
+        drives: the drives overlay, or None.
+        fingerprint: a hash of the robot and drives files' contents (empty for a name), so a
+            worker never reuses a robot whose files have changed.
+
+    """
+
+    spec: str
+    drives: str | None = None
+    fingerprint: str = ""
+
+    def load(self) -> Robot:
+        """The robot (reads its files)."""
+        return load_robot(self.spec, drives=Path(self.drives) if self.drives else None)
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """Everything a recording's row depends on besides the recording and the robot.
+
+    Attributes:
+        frame: frame of the element statistics (``link``, ``paper``, ``motor``).
+        method: inertia backend.
+        reading: how to read each file (topic, fixed joints, time base, resampling, window).
+        coupling: options of the coupling study.
+        strict_limits: a position outside the joint limits fails the recording.
+        names: how the caller spells the library's parameter names in messages (the CLI's
+            flags); see :meth:`~inertia_study.errors.InertiaStudyError.spelled`.
+
+    """
+
+    frame: str = "paper"
+    method: str = DEFAULT_METHOD
+    reading: TrajectoryOptions = field(default_factory=TrajectoryOptions)
+    coupling: CouplingOptions = field(default_factory=CouplingOptions)
+    strict_limits: bool = False
+    names: Mapping[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class RecordingJob:
+    """One task: a recording and how to study it."""
+
+    path: str
+    robot: RobotSpec
+    settings: StudySettings
+
+
+ROBOTS: dict[RobotSpec, Robot] = {}  # this process' robots (a worker's cache)
+ROBOTS_LOCK = threading.Lock()
+
+
+def worker_robot(spec: RobotSpec) -> tuple[Robot, bool]:
+    """The robot of ``spec``, loaded on first use in this process; and whether this call loaded it."""
+    with ROBOTS_LOCK:
+        if spec in ROBOTS:
+            return ROBOTS[spec], False
+        robot = spec.load()
+        ROBOTS[spec] = robot
+        return robot, True
+
+
+def peak_rss() -> int:
+    """Peak resident memory of this process so far [bytes]."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def study_file(path: str, robot: Robot, settings: StudySettings) -> dict:
+    """The fleet row of one recording (raises the project's errors)."""
+    reading = settings.reading
+    if Path(path).suffix.lower() != ".mcap":  # a fleet mixes formats: the MCAP options leave CSV files alone
+        reading = replace(reading, topic=None, fix={}, time="auto", resample=None)
+    trajectory = load_trajectory(Path(path), robot, reading)
+    limits = limit_messages(Path(path), robot, trajectory)
+    if limits and settings.strict_limits:
+        raise TrajectoryError(limits[0])
+    study = study_coupling(robot, trajectory, options=settings.coupling, method=settings.method)
+    row = recording_row(study, frame=settings.frame, path=path)
+    row["notes"] += limits
+    # Drive checks (issue 10): once `analyze --json` carries `drive_check`, build it here the
+    # same way and store it as row["drive_check"]; the tables and summary pick it up as is.
+    return row
+
+
+def one_thread() -> None:
+    """Run this task's compiled kernels on one thread: the cluster's workers are the parallelism."""
+    import numba
+
+    numba.set_num_threads(1)  # per calling thread
+
+
+def study_recording(job: RecordingJob) -> dict:
+    """Run one job; never raises for a bad recording.
+
+    Returns:
+        ``{"row", "cacheable", "robot_loaded", "worker", "seconds", "peak_rss"}``: the fleet
+        row (with ``error`` set when the recording could not be studied), whether the row may
+        be cached (the project's errors are; an unexpected failure is not), whether this task
+        loaded the robot, the worker process, the time spent [s] and the worker's peak RSS
+        [bytes] after the task.
+
+    """
+    started = time.perf_counter()
+    one_thread()
+    robot_loaded, cacheable = False, True
+    try:
+        robot, robot_loaded = worker_robot(job.robot)
+    except InertiaStudyError as err:  # this worker cannot load it (files not shared?): not the recording's fault
+        row, cacheable = failed_row(job.path, f"on worker {worker_name()}: {err.spelled(job.settings.names)}"), False
+    else:
+        try:
+            row = study_file(job.path, robot, job.settings)
+        except InertiaStudyError as err:
+            row = failed_row(job.path, err.spelled(job.settings.names))
+        except MemoryError:
+            row, cacheable = failed_row(job.path, f"{job.path}: out of memory on worker {worker_name()}"), False
+        except Exception as err:  # noqa: BLE001 (one bad file must not stop the fleet)
+            text = " ".join(str(err).split())
+            row, cacheable = failed_row(job.path, f"{job.path}: unexpected {type(err).__name__}: {text}"), False
+    return {"row": row, "cacheable": cacheable, "robot_loaded": robot_loaded, "worker": worker_name(),
+            "seconds": time.perf_counter() - started, "peak_rss": peak_rss()}
+
+
+def worker_name() -> str:
+    """The Dask worker's address, or the process id outside a worker."""
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address)
+    except (ImportError, ValueError):
+        return f"pid {os.getpid()}"

@@ -1,0 +1,131 @@
+"""`inertia-study batch` without a cluster of its own: inputs, bad input, the fleet folds, a LocalCluster run."""
+
+from __future__ import annotations
+
+import json
+import socket
+import time
+
+import numpy as np
+import pytest
+from conftest import assert_one_line_error, run
+from fleet_cases import ROBOT, motion
+
+from inertia_study.analysis.fleet import failed_row, fleet_couplings, fleet_envelope, worst_recordings
+from inertia_study.io.fleet.cache import ResultCache
+from inertia_study.io.fleet.inputs import BatchInputError, find_recordings
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.io.writers.trajectory_csv import write_csv_trajectory
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot(ROBOT)
+
+
+@pytest.fixture
+def recording(tmp_path, robot):
+    path = tmp_path / "data" / "r.csv"
+    path.parent.mkdir()
+    write_csv_trajectory(path, motion(robot, 1, duration=1.0))
+    return path
+
+
+def test_find_recordings_searches_folders_and_globs(tmp_path):
+    for name in ("a/x.mcap", "a/b/y.CSV", "a/.hidden/z.csv", "a/notes.txt", "out/recordings.csv", "c.csv"):
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text("")
+    found = find_recordings([tmp_path / "a", str(tmp_path / "*.csv"), tmp_path / "c.csv", tmp_path],
+                            exclude=[tmp_path / "out"])
+    assert [p.relative_to(tmp_path).as_posix() for p in found] == ["a/b/y.CSV", "a/x.mcap", "c.csv"]
+    with pytest.raises(BatchInputError, match="matches no file"):
+        find_recordings([str(tmp_path / "*.bag")])
+    with pytest.raises(BatchInputError, match="no such file or folder"):
+        find_recordings([tmp_path / "missing"])
+
+
+def row(path, peaks, ratio, times, significant=(), droppable=()):
+    n = len(ratio)
+    return {"path": path, "error": None, "samples": 10, "duration_s": 1.0, "summary": {"max_abs": peaks},
+            "t_max_abs": times, "ratio": ratio, "t_diagonal_min": [0.1] * n, "t_diagonal_max": [0.2] * n,
+            "significant": [list(p) for p in significant], "droppable": [list(p) for p in droppable],
+            "k_max": np.full((n, n), 0.5).tolist(), "notes": []}
+
+
+def test_envelope_and_couplings_fold_the_rows():
+    rows = [
+        row("a", [[1.0, 0.5], [0.5, 2.0]], [1.2, 1.1], [[0.0, 1.0], [1.0, 2.0]], significant=[(0, 1)]),
+        failed_row("bad", "bad: broken"),
+        row("b", [[3.0, 0.5], [0.4, 1.0]], [1.1, 1.5], [[5.0, 6.0], [7.0, 8.0]], droppable=[(0, 1)]),
+    ]
+    envelope = fleet_envelope(rows)
+    np.testing.assert_array_equal(envelope.max_abs, [[3.0, 0.5], [0.5, 2.0]])
+    assert envelope.where[0][0] == {"path": "b", "time": 5.0}
+    assert envelope.where[0][1] == {"path": "a", "time": 1.0}  # a tie goes to the first recording
+    np.testing.assert_array_equal(envelope.ratio, [1.2, 1.5])
+    assert [w["path"] for w in envelope.ratio_where] == ["a", "b"]
+    couplings = fleet_couplings(rows, 2)
+    assert couplings.significant == [[0, 1]] and couplings.significant_in == [1]
+    assert couplings.droppable_everywhere == []  # droppable in b only
+    assert [w["path"] for w in worst_recordings(rows, envelope)] == ["a", "b"]
+    assert fleet_envelope([failed_row("bad", "x")]) is None
+
+
+def test_cache_entry_found_under_another_name(tmp_path):
+    cache = ResultCache(tmp_path)
+    cache.put("ab" * 20, {"path": "old.csv", "error": None, "summary": {"trajectory": "old.csv"}})
+    hit = cache.get("ab" * 20, "new.csv")
+    assert hit["path"] == "new.csv" and hit["summary"]["trajectory"] == "new.csv"
+    assert cache.get("cd" * 20, "x.csv") is None
+    cache.entry("ef" * 20).parent.mkdir(parents=True)
+    cache.entry("ef" * 20).write_text("{truncated")
+    assert cache.get("ef" * 20, "x.csv") is None  # a damaged entry is recomputed
+
+
+def test_empty_folder(tmp_path):
+    (tmp_path / "empty").mkdir()
+    assert_one_line_error(run("batch", tmp_path / "empty", "--robot", ROBOT, "-o", tmp_path / "out"),
+                          "no recording", "empty")
+
+
+def test_glob_matching_nothing(tmp_path):
+    assert_one_line_error(run("batch", str(tmp_path / "*.mcap"), "--robot", ROBOT, "-o", tmp_path / "out"),
+                          "matches no file")
+
+
+def test_output_that_is_a_file(tmp_path, recording):
+    target = tmp_path / "out.txt"
+    target.write_text("keep me")
+    assert_one_line_error(run("batch", recording, "--robot", ROBOT, "-o", target), "is a file, not a folder")
+    assert target.read_text() == "keep me"
+
+
+def test_unreachable_scheduler_fails_within_10_s(tmp_path, recording):
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    started = time.monotonic()
+    result = run("batch", recording, "--robot", ROBOT, "-o", tmp_path / "out", "--scheduler", f"tcp://127.0.0.1:{port}")
+    assert time.monotonic() - started < 10
+    assert_one_line_error(result, "cannot reach the Dask scheduler", str(port))
+
+
+def test_bad_worker_count_and_robot(tmp_path, recording):
+    assert_one_line_error(run("batch", recording, "--robot", ROBOT, "-o", tmp_path / "out", "--workers", "0"),
+                          "--workers must be at least 1")
+    assert_one_line_error(run("batch", recording, "--robot", "no-such-robot", "-o", tmp_path / "out"), "unknown robot")
+
+
+@pytest.mark.slow  # starts a LocalCluster: about 5 s
+def test_local_cluster_by_default(tmp_path, robot, recording):
+    """No --scheduler: a LocalCluster; a failing file and a good one, plain progress lines."""
+    (recording.parent / "bad.csv").write_text("t,A1\n0,1\n")
+    result = run("batch", recording.parent, "--robot", ROBOT, "-o", tmp_path / "out", "--workers", "1", "--frame", "motor")
+    assert result.exit_code == 0, result.output
+    assert "batch [2/2]" in result.stderr and "samples/s" in result.stderr and "ETA" in result.stderr
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    errors = {r["path"].rsplit("/", 1)[-1]: r["error"] for r in summary["recordings"]}
+    assert errors["r.csv"] is None and "bad.csv" in errors["bad.csv"]
+    expected = json.loads(run("analyze", "--robot", ROBOT, "--trajectory", recording, "--json", "--frame", "motor").stdout)
+    good = next(r for r in summary["recordings"] if r["error"] is None)
+    np.testing.assert_allclose(good["max_abs"], expected["max_abs"], rtol=1e-12, atol=0)

@@ -1,0 +1,210 @@
+"""`inertia-study batch` on a real dask.distributed cluster: a scheduler and two workers on localhost.
+
+No mocks: the scheduler and the workers are the `dask` command's own processes, started here
+with this checkout on their path, given a bounded time to come up, and always torn down.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from conftest import ROOT, run
+from fleet_cases import ROBOT, make_fleet, motion
+
+from inertia_study.io.readers.robots import load_robot
+from inertia_study.io.writers.trajectory_csv import write_csv_trajectory
+
+pytestmark = pytest.mark.slow  # a cluster start and three batch runs: about 30 s on 2 cores
+
+DASK = Path(sys.executable).with_name("dask")
+START_TIMEOUT = 60.0  # [s] for the scheduler and both workers to be up
+TOPIC = "/joint_states"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def stop(processes: list[subprocess.Popen]) -> None:
+    """Terminate the processes started here (by their handles), killing any that hang."""
+    for process in reversed(processes):
+        if process.poll() is None:
+            process.terminate()
+    for process in reversed(processes):
+        try:
+            process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(timeout=10)
+
+
+@pytest.fixture(scope="module")
+def scheduler(tmp_path_factory):
+    """``tcp://127.0.0.1:PORT`` of a scheduler with two single-threaded workers."""
+    from distributed import Client
+
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
+           "MPLBACKEND": "Agg"}
+    logs = tmp_path_factory.mktemp("dask-logs")
+    processes: list[subprocess.Popen] = []
+
+    def start(name: str, *args: str) -> None:
+        log = (logs / f"{name}.log").open("w")
+        processes.append(subprocess.Popen([str(DASK), *args], env=env, stdout=log, stderr=subprocess.STDOUT,
+                                          stdin=subprocess.DEVNULL, cwd=logs))
+
+    try:
+        start("scheduler", "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard")
+        for k in range(2):
+            start(f"worker{k}", "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
+                  "--name", f"w{k}", "--memory-limit", "2GB")
+        deadline = time.monotonic() + START_TIMEOUT
+        while True:
+            try:
+                with Client(address, timeout="5s", set_as_default=False) as client:
+                    client.wait_for_workers(2, timeout=max(1.0, deadline - time.monotonic()))
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.5)
+        yield address
+    finally:
+        stop(processes)
+
+
+@pytest.fixture(scope="module")
+def fleet(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("fleet")
+    robot = load_robot(ROBOT)
+    return folder, robot, make_fleet(folder / "data", robot)
+
+
+def analyze_json(path: Path) -> dict:
+    args = ["analyze", "--robot", ROBOT, "--trajectory", path, "--json"]
+    if path.suffix == ".mcap":
+        args += ["--topic", TOPIC]
+    result = run(*args)
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout)
+
+
+def batch(data: Path, out: Path, address: str):
+    result = run("batch", data, "--robot", ROBOT, "-o", out, "--topic", TOPIC, "--scheduler", address, "--plain")
+    assert result.exit_code == 0, result.output
+    return result, json.loads((out / "summary.json").read_text()), json.loads((out / "fleet.json").read_text())
+
+
+def close(a, b) -> None:
+    np.testing.assert_allclose(np.asarray(a, dtype=float), np.asarray(b, dtype=float), rtol=1e-12, atol=1e-12)
+
+
+def test_batch_on_a_real_cluster(scheduler, fleet):
+    folder, robot, cases = fleet
+    data, out = folder / "data", folder / "out"
+    names = robot.joint_names
+    result, summary, info = batch(data, out, scheduler)
+
+    # one object per recording, exactly the interface's keys; the bad ones with their one-line error
+    paths = {Path(r["path"]).resolve(): r for r in summary["recordings"]}
+    assert set(summary) == {"recordings", "envelope"}
+    assert set(paths) == {p.resolve() for p in cases["good"] + cases["bad"]}  # notes.txt is not a recording
+    for record in summary["recordings"]:
+        assert set(record) == {"path", "samples", "max_abs", "error"}
+    truncated, wrong = (paths[p.resolve()] for p in cases["bad"])
+    assert "cut short" in truncated["error"] and "\n" not in truncated["error"]
+    assert f"no topic {TOPIC!r}" in wrong["error"] and "/arm/joint_states" in wrong["error"]
+    assert truncated["samples"] is None and truncated["max_abs"] is None
+    assert f"skipped: {truncated['error']}" in result.stderr
+
+    # every good row equals `analyze --json` on its file
+    table = pq.read_table(out / "recordings.parquet").to_pylist()
+    rows = {Path(r["path"]).resolve(): r for r in table}
+    full = {Path(json.loads(line)["path"]).resolve(): json.loads(line)
+            for line in (out / "recordings.jsonl").read_text().splitlines()}
+    for path in cases["good"]:
+        expected = analyze_json(path)
+        record, row, whole = paths[path.resolve()], rows[path.resolve()], full[path.resolve()]
+        assert record["error"] is None and record["samples"] == expected["samples"]
+        close(record["max_abs"], expected["max_abs"])
+        for key in ("max_abs", "min", "max", "mean", "std"):
+            close(whole["summary"][key], expected[key])
+        assert whole["summary"]["joint_names"] == expected["joint_names"]
+        for i, a in enumerate(names):
+            close(row[f"ratio_{a}"], expected["diagonal"]["ratio"][i])
+            close(row[f"diag_min_{a}"], expected["diagonal"]["min"][i])
+            for j, b in enumerate(names):
+                close(row[f"max_abs_{a}_{b}"], expected["max_abs"][i][j])
+        assert row["recommended"] in ("full", "masked", "block", "diagonal", "constant")
+
+    # the envelope is the maximum over the rows, and says where it is reached
+    good = [paths[p.resolve()] for p in cases["good"]]
+    peaks = np.array([r["max_abs"] for r in good])
+    np.testing.assert_array_equal(summary["envelope"]["max_abs"], peaks.max(axis=0))
+    for i, a in enumerate(names):
+        for j, b in enumerate(names):
+            where = summary["envelope"]["where"][i][j]
+            holder = rows[Path(where["path"]).resolve()]
+            assert holder[f"max_abs_{a}_{b}"] == summary["envelope"]["max_abs"][i][j]
+            assert where["time"] == holder[f"t_max_abs_{a}_{b}"]
+    ratios = np.array([[rows[p.resolve()][f"ratio_{a}"] for a in names] for p in cases["good"]])
+    close(info["envelope"]["ratio"], ratios.max(axis=0))
+
+    # the robot was loaded once per worker, not once per recording; both workers took tasks
+    run_info = info["run"]
+    assert run_info["computed"] == 7 and run_info["cache_hits"] == 0 and run_info["failed"] == 2
+    assert run_info["workers"] == 2 and run_info["robot_loads"] == 2
+    assert (out / "report.md").is_file() and (out / "figures" / "envelope.png").stat().st_size > 1000
+
+    # a rerun computes nothing
+    result, again, info = batch(data, out, scheduler)
+    assert info["run"]["computed"] == 0 and info["run"]["cache_hits"] == 7
+    assert "0 computed, 7 from the cache" in result.stdout
+    assert again == summary
+
+    # one new file: one computation
+    added = data / "csv" / "run_new.csv"
+    write_csv_trajectory(added, motion(robot, 77))
+    _, summary, info = batch(data, out, scheduler)
+    assert info["run"]["computed"] == 1 and info["run"]["cache_hits"] == 7
+    assert len(summary["recordings"]) == 8
+    # a renamed copy is a cache hit, reported under its new name
+    shutil.copy(added, data / "csv" / "run_copy.csv")
+    _, summary, info = batch(data, out, scheduler)
+    assert info["run"]["computed"] == 0 and info["run"]["cache_hits"] == 9
+    copy = next(r for r in summary["recordings"] if r["path"].endswith("run_copy.csv"))
+    assert copy["max_abs"] == next(r for r in summary["recordings"] if r["path"].endswith("run_new.csv"))["max_abs"]
+
+
+def test_interrupt_keeps_finished_results(scheduler, tmp_path):
+    from inertia_study.io.fleet.batch import BatchInterrupted, plan_batch, robot_spec_for, run_batch
+    from inertia_study.io.fleet.tasks import StudySettings
+
+    robot = load_robot(ROBOT)
+    for k in range(4):
+        write_csv_trajectory(tmp_path / f"r{k}.csv", motion(robot, 200 + k))
+    settings = StudySettings()
+    plan = plan_batch([tmp_path], tmp_path / "out", robot=robot, robot_spec=robot_spec_for(ROBOT, None, robot),
+                      settings=settings)
+
+    def ctrl_c(progress):
+        raise KeyboardInterrupt  # as if pressed once the first recording is in
+
+    with pytest.raises(BatchInterrupted, match="interrupted: 1 of 4 recordings done"):
+        run_batch(plan, scheduler=scheduler, on_progress=ctrl_c)
+    again = run_batch(plan, scheduler=scheduler)
+    assert again.cache_hits == 1 and again.computed == 3
