@@ -1,0 +1,149 @@
+"""Time `inertia-study batch` on a fleet of recordings against the sum of its per-file work.
+
+The issue's target: 200 recordings of 60 s at 1 kHz (12 M samples) on a 2-core machine, wall
+time at most 1.2 x (sum of the per-file compute times) / cores, and the peak RSS of each
+worker flat (the same after its last recording as after its first).
+
+    python benchmarks/bench_batch.py               # 8 recordings (quick)
+    python benchmarks/bench_batch.py --files 200   # the issue's 12 M samples
+
+The recordings (rl15, JointState MCAP with velocities, zstd) are written once into
+``--folder`` (default in /tmp) and reused. Then, in this process:
+
+1. the reference: every recording studied one after the other by the very task the
+   workers run (:func:`~inertia_study.io.fleet.tasks.study_recording`, one thread), timed;
+2. the same tasks on a plain ``multiprocessing`` pool of one process per core (no Dask);
+3. the batch: :func:`~inertia_study.io.fleet.batch.run_batch` on a fresh LocalCluster of one
+   single-threaded worker per core, with an empty cache.
+
+It prints the ratio of the batch's wall time (with and without starting the cluster) to the
+reference's sum divided by the cores, to the sum of the batch's own task times divided by the
+cores (Dask's overhead alone: on a shared machine tasks run slower side by side than alone),
+and to the pool's wall time, and each worker's peak RSS after its first and after
+its last recording.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+RATE = 1000.0  # [Hz]
+SECONDS = 60.0
+ROBOT = "rl15"
+
+
+def write_fleet(folder: Path, files: int) -> list[Path]:
+    """``files`` recordings of 60 s at 1 kHz, each a different smooth motion (written once)."""
+    import numpy as np
+
+    from inertia_study.io.readers.robots import load_robot
+    from inertia_study.io.writers.jointstate_mcap import write_jointstate_mcap
+    from inertia_study.trajectory.trajectory import Trajectory
+
+    robot = load_robot(ROBOT)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    t = np.arange(int(SECONDS * RATE)) / RATE
+    lower = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+    upper = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    for k in range(files):
+        path = folder / f"episode{k:04d}.mcap"
+        paths.append(path)
+        if path.exists():
+            continue
+        rng = np.random.default_rng(k)
+        middle = lower + (upper - lower) * rng.uniform(0.35, 0.65, robot.n)
+        amplitude = 0.3 * (upper - lower) / 2 * rng.uniform(0.3, 1.0, robot.n)
+        w = 2 * np.pi * rng.uniform(0.05, 0.5, robot.n)
+        q = middle + amplitude * np.sin(t[:, None] * w)
+        qd = amplitude * w * np.cos(t[:, None] * w)
+        write_jointstate_mcap(path, Trajectory(t=t, q=q, qd=qd, qdd=0 * q, joint_names=robot.joint_names,
+                                               source=f"bench {k}"))
+    return paths
+
+
+def pool_task(job):
+    from inertia_study.io.fleet.tasks import study_recording
+
+    return study_recording(job)["seconds"]
+
+
+def process_pool(jobs, processes: int) -> tuple[float, list[float]]:
+    """The jobs on a plain ``multiprocessing`` pool (spawned, warmed up): wall time [s] and task times."""
+    import multiprocessing
+
+    with multiprocessing.get_context("spawn").Pool(processes) as pool:
+        pool.map(pool_task, jobs[:processes], chunksize=1)  # imports, compilation, robot
+        started = time.perf_counter()
+        seconds = pool.map(pool_task, jobs, chunksize=1)
+        return time.perf_counter() - started, seconds
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--files", type=int, default=8, help="recordings of 60 s at 1 kHz")
+    parser.add_argument("--folder", type=Path, default=Path(tempfile.gettempdir()) / "inertia-study-bench-batch")
+    parser.add_argument("--workers", type=int, default=None, help="default: one per core")
+    args = parser.parse_args()
+
+    from inertia_study.io.fleet.batch import plan_batch, robot_spec_for, run_batch
+    from inertia_study.io.fleet.cluster import machine_cores
+    from inertia_study.io.fleet.tasks import StudySettings, study_recording
+    from inertia_study.io.readers.robots import load_robot
+
+    started = time.perf_counter()
+    paths = write_fleet(args.folder / "data", args.files)
+    print(f"{len(paths)} recordings of {SECONDS:g} s at {RATE:g} Hz in {args.folder / 'data'} "
+          f"({time.perf_counter() - started:.1f} s to write the missing ones)")
+    robot = load_robot(ROBOT)
+    out = args.folder / "out"
+    shutil.rmtree(out, ignore_errors=True)
+    plan = plan_batch([args.folder / "data"], out, robot=robot, robot_spec=robot_spec_for(ROBOT, None, robot),
+                      settings=StudySettings())
+    cores = args.workers or machine_cores()
+
+    study_recording(plan.jobs[0])  # compile and load once, as each worker does on its first task
+    reference = []
+    for job in plan.jobs:
+        outcome = study_recording(job)
+        assert outcome["row"]["error"] is None, outcome["row"]["error"]
+        reference.append(outcome["seconds"])
+    samples = sum(int(SECONDS * RATE) for _ in paths)
+    ideal = sum(reference) / cores
+    print(f"reference: {len(reference)} recordings one after the other in {sum(reference):.2f} s "
+          f"({samples / sum(reference) / 1e6:.3g} M samples/s); / {cores} cores = {ideal:.2f} s")
+
+    pool_wall, pool_seconds = process_pool(plan.jobs, cores)
+    print(f"process pool (no Dask): {len(plan.jobs)} recordings on {cores} processes in {pool_wall:.2f} s after its "
+          f"start; task times sum to {sum(pool_seconds):.2f} s")
+
+    shutil.rmtree(out, ignore_errors=True)
+    plan = plan_batch([args.folder / "data"], out, robot=robot, robot_spec=robot_spec_for(ROBOT, None, robot),
+                      settings=StudySettings())
+    started = time.perf_counter()
+    result = run_batch(plan, workers=cores)
+    total = time.perf_counter() - started
+    assert result.computed == len(paths) and not result.failed
+    print(f"batch: {result.computed} recordings on {len(result.workers)} workers, robot loaded {result.robot_loads}x; "
+          f"{total:.2f} s with the cluster start, {result.wall:.2f} s from the first task to the last result "
+          f"({samples / result.wall / 1e6:.3g} M samples/s); task times sum to {sum(result.seconds):.2f} s")
+    print(f"ratio wall / (reference sum / cores): {result.wall / ideal:.3f} (tasks only), "
+          f"{total / ideal:.3f} (with the cluster start); target <= 1.2")
+    print(f"ratio wall / (sum of the batch's own task times / cores): {result.wall / (sum(result.seconds) / cores):.3f} "
+          f"(Dask's scheduling overhead alone)")
+    print(f"ratio wall / process pool wall: {result.wall / pool_wall:.3f} (the same tasks without Dask, same cores)")
+    for worker in sorted(result.workers):
+        print(f"  worker {worker}: {result.workers[worker]} recordings, peak RSS {result.rss_first[worker] / 2**20:.0f} MB "
+              f"after its first, {result.peak_rss[worker] / 2**20:.0f} MB after its last")
+
+
+if __name__ == "__main__":
+    main()
