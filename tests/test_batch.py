@@ -129,3 +129,41 @@ def test_local_cluster_by_default(tmp_path, robot, recording):
     expected = json.loads(run("analyze", "--robot", ROBOT, "--trajectory", recording, "--json", "--frame", "motor").stdout)
     good = next(r for r in summary["recordings"] if r["error"] is None)
     np.testing.assert_allclose(good["max_abs"], expected["max_abs"], rtol=1e-12, atol=0)
+
+
+def test_passes_over_ranges_join_into_the_whole_study(robot):
+    """Pass 1 and pass 2 cut into ranges and merged in order give the single-pass study."""
+    from inertia_study.analysis.coupling.study import (
+        CouplingOptions,
+        finish_study,
+        first_pass,
+        plan_models,
+        second_pass,
+        study_coupling,
+    )
+    from inertia_study.io.fleet.tasks import sample_ranges
+
+    trajectory = motion(robot, 5, duration=3.0)  # 300 samples
+    options, chunk = CouplingOptions(), 64
+    whole = study_coupling(robot, trajectory, options=options, chunk_size=chunk)
+    ranges = sample_ranges(trajectory.samples, 100, align=chunk)
+    assert [(r.start, r.stop) for r in ranges] == [(0, 128), (128, 256), (256, 300)]
+    first = first_pass(robot, trajectory, ranges[0], chunk_size=chunk)
+    for r in ranges[1:]:
+        first.merge(first_pass(robot, trajectory, r, chunk_size=chunk))
+    plan = plan_models(robot, first, options)
+    second = second_pass(robot, trajectory, plan, slice(0, 0), options=options, chunk_size=chunk)
+    for r in ranges:
+        second.merge(second_pass(robot, trajectory, plan, r, options=options, chunk_size=chunk))
+    split = finish_study(robot, trajectory, plan, second, options=options, method=whole.method)
+    for name in ("max_abs", "min", "max", "argmax_abs"):
+        np.testing.assert_array_equal(getattr(split.elements, name), getattr(whole.elements, name))
+    for name in ("mean", "std"):
+        np.testing.assert_allclose(getattr(split.elements, name), getattr(whole.elements, name), rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(split.flags.droppable, whole.flags.droppable)
+    np.testing.assert_array_equal(split.coupling.diagonal_argmin, whole.coupling.diagonal_argmin)
+    for name, errors in whole.errors.items():
+        np.testing.assert_array_equal(split.errors[name].max, errors.max)
+        np.testing.assert_allclose(split.errors[name].rms, errors.rms, rtol=1e-12)
+    assert split.recommended == whole.recommended
+    np.testing.assert_array_equal(split.envelope.high, whole.envelope.high)

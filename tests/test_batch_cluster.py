@@ -208,3 +208,19 @@ def test_interrupt_keeps_finished_results(scheduler, tmp_path):
         run_batch(plan, scheduler=scheduler, on_progress=ctrl_c)
     again = run_batch(plan, scheduler=scheduler)
     assert again.cache_hits == 1 and again.computed == 3
+
+
+def test_long_recording_split_into_range_tasks(scheduler, tmp_path):
+    """A recording longer than --split is studied in range tasks on both workers; the row is the same."""
+    robot = load_robot(ROBOT)
+    path = tmp_path / "data" / "long.csv"
+    path.parent.mkdir()
+    write_csv_trajectory(path, motion(robot, 300, duration=20.0))  # 2000 samples: 4 ranges of 500
+    result = run("batch", path.parent, "--robot", ROBOT, "-o", tmp_path / "out", "--scheduler", scheduler,
+                 "--split", "500", "--plain", "--frame", "motor")
+    assert result.exit_code == 0, result.output
+    [row] = [json.loads(line) for line in (tmp_path / "out" / "recordings.jsonl").read_text().splitlines()]
+    expected = json.loads(run("analyze", "--robot", ROBOT, "--trajectory", path, "--json", "--frame", "motor").stdout)
+    for key in ("max_abs", "min", "max", "mean", "std"):
+        close(row["summary"][key], expected[key])
+    assert row["error"] is None and row["samples"] == 2000 and row["ranges"] == 4

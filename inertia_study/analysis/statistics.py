@@ -115,6 +115,30 @@ class ElementAccumulator:
         self.sumsq += np.einsum("tij,tij->ij", d, d)
         self.count += len(H)
 
+    def merge(self, other: ElementAccumulator) -> None:
+        """Fold in ``other``, the accumulator of the samples that follow these (another range).
+
+        Exact for min, max and max |h| (a tie keeps the earlier sample, as :meth:`add` does);
+        the shifted sums are moved to this accumulator's shift, so mean and std agree with a
+        single pass up to rounding.
+        """
+        if other.shift is None:
+            return
+        if self.shift is None:
+            for name in ("min", "max", "max_abs", "argmax_abs", "shift", "sum", "sumsq"):
+                setattr(self, name, np.copy(getattr(other, name)))
+            self.count = other.count
+            return
+        np.minimum(self.min, other.min, out=self.min)
+        np.maximum(self.max, other.max, out=self.max)
+        better = other.max_abs > self.max_abs
+        self.max_abs[better] = other.max_abs[better]
+        self.argmax_abs[better] = other.argmax_abs[better]
+        delta = other.shift - self.shift  # other's d = H - other.shift = (H - self.shift) - delta
+        self.sum += other.sum + other.count * delta
+        self.sumsq += other.sumsq + 2 * delta * other.sum + other.count * delta**2
+        self.count += other.count
+
     def result(self) -> ElementStats:
         """The statistics of every sample added so far (labelled frame ``link``)."""
         assert self.shift is not None, "no samples added"

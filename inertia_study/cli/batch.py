@@ -23,6 +23,7 @@ from inertia_study.cli.report import (
 from inertia_study.cli.trajectory_options import End, Fix, Resample, Start, Time, Topic, trajectory_options
 from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD
 from inertia_study.errors import InertiaStudyError
+from inertia_study.io.fleet.tasks import SPLIT_SAMPLES
 from inertia_study.model.drives import FRAMES
 
 
@@ -101,6 +102,9 @@ def batch(
         help="Address of a running Dask scheduler (tcp://HOST:PORT); default: a local cluster.")] = None,
     workers: Annotated[int | None, typer.Option(
         help="Local worker processes (default: one per core); with --scheduler, wait for this many.")] = None,
+    split: Annotated[int, typer.Option(
+        help="Study a recording longer than this many samples in ranges of about this size, one task each (0: never).")
+    ] = SPLIT_SAMPLES,
     progress: Annotated[bool | None, typer.Option(
         "--progress/--plain", help="Progress bar, or one line per recording (default: a bar on a terminal).")] = None,
     torque_share: TorqueShare = 0.01,
@@ -135,8 +139,10 @@ def batch(
     check_workers(workers)
     coupling_options = CouplingOptions(thresholds=CouplingThresholds(torque_share=torque_share, coupling=coupling),
                                        budget=budget, budget_metric=budget_on, reference=reference, series=0)
+    if split < 0:
+        raise typer.BadParameter(f"must be >= 0 samples, found {split}", param_hint="--split")
     settings = StudySettings(frame=frame, method=method, reading=trajectory_options(topic, fix, time, resample, start, end),
-                             coupling=coupling_options, strict_limits=strict_limits, names=dict(FLAGS))
+                             coupling=coupling_options, strict_limits=strict_limits, names=dict(FLAGS), split=split)
     robot = load_robot(robot_spec, drives=drives)
     for note in robot.notes:
         warn(note)

@@ -176,6 +176,19 @@ class CouplingAccumulator:
         update_extreme(self.diagonal_min, self.diagonal_argmin, np.diagonal(H, axis1=1, axis2=2), samples.start,
                        lowest=True)
 
+    def merge(self, other: CouplingAccumulator) -> None:
+        """Fold in ``other``, the accumulator of the samples that follow these (another range)."""
+        self.k.merge(other.k)
+        self.torque.merge(other.torque)
+        np.maximum(self.inertial_max, other.inertial_max, out=self.inertial_max)
+        self.inertial_sumsq += other.inertial_sumsq
+        lower = other.diagonal_min < self.diagonal_min  # a tie keeps the earlier sample
+        self.diagonal_min[lower] = other.diagonal_min[lower]
+        self.diagonal_argmin[lower] = other.diagonal_argmin[lower]
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "qdd": None}  # shipped between processes without the trajectory
+
     def result(self) -> CouplingStats:
         """The accumulated metrics."""
         count = self.k.count

@@ -54,6 +54,14 @@ class EnvelopeRecorder:
         self.low[touched] = np.minimum(self.low[touched], np.minimum.reduceat(values, starts, axis=0))
         self.high[touched] = np.maximum(self.high[touched], np.maximum.reduceat(values, starts, axis=0))
 
+    def merge(self, other: EnvelopeRecorder) -> None:
+        """Fold in ``other``, a recorder of the same elements and times fed other samples."""
+        np.minimum(self.low, other.low, out=self.low)
+        np.maximum(self.high, other.high, out=self.high)
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "t": None}  # shipped between processes without the time axis
+
     def result(self) -> Envelope:
         """The envelope; bucket times are the mean of their sample times."""
         ids = np.arange(len(self.t)) // self.bucket

@@ -275,6 +275,19 @@ class ModelErrorAccumulator:
                 self.first[m] = int(bad[0]) + samples.start
         self.count += len(H)
 
+    def merge(self, other: ModelErrorAccumulator) -> None:
+        """Fold in ``other``, the accumulator of the samples that follow these (another range)."""
+        self.count += other.count
+        self.sumsq += other.sumsq
+        better = other.max > self.max  # a tie keeps the earlier sample
+        self.max[better] = other.max[better]
+        self.argmax[better] = other.argmax[better]
+        self.failures += other.failures
+        self.first = [mine if mine is not None else theirs for mine, theirs in zip(self.first, other.first)]
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "qdd": None}  # shipped between processes without the trajectory
+
     def _add_error(self, m: int, start: int, e: np.ndarray) -> None:
         self.sumsq[m] += np.einsum("ki,ki->i", e, e)
         update_extreme(self.max[m], self.argmax[m], np.abs(e), start)

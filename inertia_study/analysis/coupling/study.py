@@ -10,6 +10,7 @@ Two streaming passes over the trajectory, each holding one chunk of H in memory:
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -43,7 +44,7 @@ from inertia_study.analysis.coupling.simplify import (
     masked_model,
     recommend,
 )
-from inertia_study.analysis.statistics import ElementStats, study_inertia
+from inertia_study.analysis.statistics import ElementAccumulator, ElementStats
 from inertia_study.dynamics.backends import DEFAULT_METHOD
 from inertia_study.dynamics.inertia import CHUNK_SIZE, iter_inertia
 from inertia_study.model.robot import Robot
@@ -156,20 +157,59 @@ def plotted_elements(flags: CouplingFlags, count: int) -> list[tuple[int, int]]:
     return [(i, i) for i in range(n)] + [(int(rows[k]), int(cols[k])) for k in order]
 
 
-def study_coupling(
-    robot: Robot,
-    trajectory: Trajectory,
-    *,
-    options: CouplingOptions | None = None,
-    method: str = DEFAULT_METHOD,
-    chunk_size: int = CHUNK_SIZE,
-) -> CouplingStudy:
-    """Run both passes of the coupling study along ``trajectory``."""
-    options = options or CouplingOptions()
+def iter_range(robot: Robot, trajectory: Trajectory, samples: slice, *, method: str,
+               chunk_size: int) -> Iterator[tuple[slice, np.ndarray]]:
+    """``(samples, H)`` chunks of the sample range ``samples``, with indices into the whole trajectory."""
+    start = samples.start or 0
+    for chunk, H in iter_inertia(robot, trajectory.q[samples], method=method, chunk_size=chunk_size):
+        yield slice(chunk.start + start, chunk.stop + start), H
+
+
+@dataclass
+class FirstPass:
+    """Pass 1 over a range of samples: element statistics and coupling metrics, still open.
+
+    ``merge`` folds in the pass over the range that follows, so a long trajectory can be
+    cut into ranges studied apart (in other processes) and joined in order.
+    """
+
+    elements: ElementAccumulator
+    coupling: CouplingAccumulator
+
+    def merge(self, other: FirstPass) -> None:
+        """Fold in the pass over the samples that follow."""
+        self.elements.merge(other.elements)
+        self.coupling.merge(other.coupling)
+
+
+def first_pass(robot: Robot, trajectory: Trajectory, samples: slice | None = None, *, method: str = DEFAULT_METHOD,
+               chunk_size: int = CHUNK_SIZE) -> FirstPass:
+    """Pass 1 over ``samples`` (default: all) of ``trajectory``."""
+    done = FirstPass(ElementAccumulator(robot.n), CouplingAccumulator(trajectory.qdd))
+    for chunk, H in iter_range(robot, trajectory, samples or slice(0, trajectory.samples), method=method,
+                               chunk_size=chunk_size):
+        done.elements.add(chunk, H)
+        done.coupling.add(chunk, H)
+    return done
+
+
+@dataclass(frozen=True)
+class ModelPlan:
+    """What pass 1 decides: the statistics, reference torques, flags and the models to validate."""
+
+    elements: ElementStats
+    coupling: CouplingStats
+    reference: ReferenceTorque
+    flags: CouplingFlags
+    models: tuple[SimplifiedModel, ...]
+    plotted: tuple[tuple[int, int], ...]
+
+
+def plan_models(robot: Robot, first: FirstPass, options: CouplingOptions) -> ModelPlan:
+    """The flags and simplified models from pass 1 over the whole trajectory."""
     user_blocks = check_partition(options.blocks, robot.n) if options.blocks is not None else None
-    accumulator = CouplingAccumulator(trajectory.qdd)
-    elements = study_inertia(robot, trajectory, method=method, chunk_size=chunk_size, sinks=[accumulator.add])
-    coupling = accumulator.result()
+    elements = first.elements.result()
+    coupling = first.coupling.result()
     reference = reference_torque(robot.drives, coupling.inertial_max, kind=options.reference)
     flags = flag_couplings(coupling, reference, options.thresholds)
     nominal_values = np.diag(getattr(elements, options.nominal)).copy()
@@ -178,26 +218,76 @@ def study_coupling(
     np.fill_diagonal(strong, False)
     partition = user_blocks or choose_blocks(strong, share, options.budget)
     models = build_models(robot.n, flags, nominal_values, partition, options.nominal)
-    errors = ModelErrorAccumulator(models, trajectory.qdd)
-    recorder = EnvelopeRecorder(plotted_elements(flags, options.series), trajectory.t, points=options.series_points)
-    for samples, H in iter_inertia(robot, trajectory.q, method=method, chunk_size=chunk_size):
-        errors.add(samples, H)
-        recorder.add(samples, H)
-    results = errors.result()
-    ratio = elements.diagonal()["ratio"]
+    return ModelPlan(elements=elements, coupling=coupling, reference=reference, flags=flags, models=models,
+                     plotted=tuple(plotted_elements(flags, options.series)))
+
+
+@dataclass
+class SecondPass:
+    """Pass 2 over a range of samples: the models' torque errors and the plotted envelope."""
+
+    errors: ModelErrorAccumulator
+    recorder: EnvelopeRecorder
+
+    def merge(self, other: SecondPass) -> None:
+        """Fold in the pass over the samples that follow."""
+        self.errors.merge(other.errors)
+        self.recorder.merge(other.recorder)
+
+
+def second_pass(robot: Robot, trajectory: Trajectory, plan: ModelPlan, samples: slice | None = None, *,
+                options: CouplingOptions, method: str = DEFAULT_METHOD, chunk_size: int = CHUNK_SIZE) -> SecondPass:
+    """Pass 2 over ``samples`` (default: all) of ``trajectory``."""
+    done = SecondPass(ModelErrorAccumulator(plan.models, trajectory.qdd),
+                      EnvelopeRecorder(plan.plotted, trajectory.t, points=options.series_points))
+    for chunk, H in iter_range(robot, trajectory, samples or slice(0, trajectory.samples), method=method,
+                               chunk_size=chunk_size):
+        done.errors.add(chunk, H)
+        done.recorder.add(chunk, H)
+    return done
+
+
+def finish_study(robot: Robot, trajectory: Trajectory, plan: ModelPlan, second: SecondPass, *,
+                 options: CouplingOptions, method: str) -> CouplingStudy:
+    """The study from both passes over the whole trajectory."""
+    results = second.errors.result()
+    ratio = plan.elements.diagonal()["ratio"]
+    reference = plan.reference
     return CouplingStudy(
         robot=robot,
         trajectory=trajectory,
         method=method,
-        elements=elements,
-        coupling=coupling,
+        elements=plan.elements,
+        coupling=plan.coupling,
         reference=reference,
-        flags=flags,
+        flags=plan.flags,
         ratio=ratio,
         variation=options.variation.classify(ratio),
-        models=models,
+        models=plan.models,
         errors=results,
-        recommended=recommend(models, results, reference.values, options.budget, metric=options.budget_metric),
+        recommended=recommend(plan.models, results, reference.values, options.budget, metric=options.budget_metric),
         options=options,
-        envelope=recorder.result(),
+        envelope=second.recorder.result(),
     )
+
+
+def study_coupling(
+    robot: Robot,
+    trajectory: Trajectory,
+    *,
+    options: CouplingOptions | None = None,
+    method: str = DEFAULT_METHOD,
+    chunk_size: int = CHUNK_SIZE,
+) -> CouplingStudy:
+    """Run both passes of the coupling study along ``trajectory``.
+
+    The passes are also available one range of samples at a time (:func:`first_pass`,
+    :func:`plan_models`, :func:`second_pass`, :func:`finish_study`), for a trajectory studied
+    in pieces by several processes.
+    """
+    options = options or CouplingOptions()
+    if options.blocks is not None:
+        check_partition(options.blocks, robot.n)
+    plan = plan_models(robot, first_pass(robot, trajectory, method=method, chunk_size=chunk_size), options)
+    second = second_pass(robot, trajectory, plan, options=options, method=method, chunk_size=chunk_size)
+    return finish_study(robot, trajectory, plan, second, options=options, method=method)

@@ -6,6 +6,10 @@ by the worker from its path, so every worker must see the files under the same n
 robot is loaded once per worker process and kept in :data:`ROBOTS`, keyed by the robot's
 :class:`RobotSpec` (name or path, drives file, and the hash of their contents), so a worker
 studying 100 recordings loads it once.
+
+A recording longer than ``StudySettings.split`` samples is cut into ranges: its task reads it,
+hands the trajectory to the scheduler and runs each pass of the coupling study as one task
+per range (:func:`study_in_ranges`), so one long recording also uses every core.
 """
 
 from __future__ import annotations
@@ -18,13 +22,26 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from inertia_study.analysis.coupling.study import CouplingOptions, study_coupling
+from inertia_study.analysis.coupling.study import (
+    CouplingOptions,
+    CouplingStudy,
+    FirstPass,
+    ModelPlan,
+    SecondPass,
+    finish_study,
+    first_pass,
+    plan_models,
+    second_pass,
+    study_coupling,
+)
 from inertia_study.analysis.fleet import failed_row, recording_row
 from inertia_study.dynamics.backends import DEFAULT_METHOD
+from inertia_study.dynamics.inertia import CHUNK_SIZE
 from inertia_study.errors import InertiaStudyError, TrajectoryError
 from inertia_study.io.readers.robots import load_robot
 from inertia_study.io.readers.trajectories import TrajectoryOptions, limit_messages, load_trajectory
 from inertia_study.model.robot import Robot
+from inertia_study.trajectory.trajectory import Trajectory
 
 
 @dataclass(frozen=True)
@@ -48,6 +65,9 @@ class RobotSpec:
         return load_robot(self.spec, drives=Path(self.drives) if self.drives else None)
 
 
+SPLIT_SAMPLES = 1 << 21  # ~2.1 M samples, 35 min at 1 kHz: ranges of a long recording go to other workers
+
+
 @dataclass(frozen=True)
 class StudySettings:
     """Everything a recording's row depends on besides the recording and the robot.
@@ -58,6 +78,8 @@ class StudySettings:
         reading: how to read each file (topic, fixed joints, time base, resampling, window).
         coupling: options of the coupling study.
         strict_limits: a position outside the joint limits fails the recording.
+        split: a recording longer than this many samples is studied in ranges of about
+            this size, one task each, on whichever workers are free (0: never split).
         names: how the caller spells the library's parameter names in messages (the CLI's
             flags); see :meth:`~inertia_study.errors.InertiaStudyError.spelled`.
 
@@ -65,6 +87,7 @@ class StudySettings:
 
     frame: str = "paper"
     method: str = DEFAULT_METHOD
+    split: int = SPLIT_SAMPLES
     reading: TrajectoryOptions = field(default_factory=TrajectoryOptions)
     coupling: CouplingOptions = field(default_factory=CouplingOptions)
     strict_limits: bool = False
@@ -99,7 +122,7 @@ def peak_rss() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
-def study_file(path: str, robot: Robot, settings: StudySettings) -> dict:
+def study_file(path: str, robot: Robot, settings: StudySettings, spec: RobotSpec) -> dict:
     """The fleet row of one recording (raises the project's errors)."""
     reading = settings.reading
     if Path(path).suffix.lower() != ".mcap":  # a fleet mixes formats: the MCAP options leave CSV files alone
@@ -108,12 +131,83 @@ def study_file(path: str, robot: Robot, settings: StudySettings) -> dict:
     limits = limit_messages(Path(path), robot, trajectory)
     if limits and settings.strict_limits:
         raise TrajectoryError(limits[0])
-    study = study_coupling(robot, trajectory, options=settings.coupling, method=settings.method)
+    ranges = [slice(0, trajectory.samples)]
+    if settings.split and trajectory.samples > settings.split and in_worker():
+        ranges = sample_ranges(trajectory.samples, settings.split)
+    if len(ranges) > 1:
+        study = study_in_ranges(robot, trajectory, settings, spec, ranges)
+    else:
+        study = study_coupling(robot, trajectory, options=settings.coupling, method=settings.method)
     row = recording_row(study, frame=settings.frame, path=path)
     row["notes"] += limits
+    row["ranges"] = len(ranges)  # tasks per pass
     # Drive checks (issue 10): once `analyze --json` carries `drive_check`, build it here the
     # same way and store it as row["drive_check"]; the tables and summary pick it up as is.
     return row
+
+
+def sample_ranges(samples: int, size: int, *, align: int | None = None) -> list[slice]:
+    """About ``samples / size`` consecutive ranges covering ``samples``, cut at multiples of ``align``.
+
+    By default ranges of at least a chunk are cut where the whole-trajectory chunks are
+    (:data:`~inertia_study.dynamics.inertia.CHUNK_SIZE`), so every chunk of H is the same.
+    """
+    if align is None:
+        align = CHUNK_SIZE if size >= CHUNK_SIZE else 1
+    count = max(1, -(-samples // max(size, 1)))
+    step = max(align, -(-samples // count // align) * align)
+    return [slice(start, min(start + step, samples)) for start in range(0, samples, step)]
+
+
+def range_first_pass(spec: RobotSpec, trajectory: Trajectory, samples: slice, method: str) -> FirstPass:
+    """Pass 1 of the coupling study over one range (a task)."""
+    one_thread()
+    return first_pass(worker_robot(spec)[0], trajectory, samples, method=method)
+
+
+def range_second_pass(spec: RobotSpec, trajectory: Trajectory, plan: ModelPlan, samples: slice,
+                      options: CouplingOptions, method: str) -> SecondPass:
+    """Pass 2 of the coupling study over one range (a task)."""
+    one_thread()
+    return second_pass(worker_robot(spec)[0], trajectory, plan, samples, options=options, method=method)
+
+
+def study_in_ranges(robot: Robot, trajectory: Trajectory, settings: StudySettings, spec: RobotSpec,
+                    ranges: list[slice]) -> CouplingStudy:
+    """The coupling study of a long recording, each pass cut into range tasks on the cluster.
+
+    Runs inside a task: the trajectory is handed to the scheduler once, the range tasks go to
+    any free worker (which fetches it), and this task leaves its worker slot while it waits.
+    The passes join in order, so the study equals a single pass up to the rounding of the
+    sums behind mean and std.
+    """
+    from distributed import worker_client
+
+    with worker_client() as client:
+        [shared] = client.scatter([trajectory], hash=False)
+        firsts = client.gather([client.submit(range_first_pass, spec, shared, r, settings.method, pure=False)
+                                for r in ranges])
+        first = firsts[0]
+        for part in firsts[1:]:
+            first.merge(part)
+        plan = plan_models(robot, first, settings.coupling)
+        seconds = client.gather([client.submit(range_second_pass, spec, shared, plan, r, settings.coupling,
+                                               settings.method, pure=False) for r in ranges])
+    second = second_pass(robot, trajectory, plan, slice(0, 0), options=settings.coupling, method=settings.method)
+    for part in seconds:
+        second.merge(part)
+    return finish_study(robot, trajectory, plan, second, options=settings.coupling, method=settings.method)
+
+
+def in_worker() -> bool:
+    """Whether this runs inside a Dask worker's task."""
+    try:
+        from distributed import get_worker
+
+        get_worker()
+    except (ImportError, ValueError):
+        return False
+    return True
 
 
 def one_thread() -> None:
@@ -143,7 +237,7 @@ def study_recording(job: RecordingJob) -> dict:
         row, cacheable = failed_row(job.path, f"on worker {worker_name()}: {err.spelled(job.settings.names)}"), False
     else:
         try:
-            row = study_file(job.path, robot, job.settings)
+            row = study_file(job.path, robot, job.settings, job.robot)
         except InertiaStudyError as err:
             row = failed_row(job.path, err.spelled(job.settings.names))
         except MemoryError:
