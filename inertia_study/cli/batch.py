@@ -23,7 +23,7 @@ from inertia_study.cli.report import (
 from inertia_study.cli.trajectory_options import End, Fix, Resample, Start, Time, Topic, trajectory_options
 from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD
 from inertia_study.errors import InertiaStudyError
-from inertia_study.io.fleet.tasks import SPLIT_SAMPLES
+from inertia_study.io.fleet import SPLIT_SAMPLES
 from inertia_study.model.drives import FRAMES
 
 

@@ -9,3 +9,5 @@
 The computation itself is the pure core's (:mod:`inertia_study.analysis.fleet`); Dask is
 imported here only, lazily.
 """
+
+SPLIT_SAMPLES = 1 << 21  # ~2.1 M samples, 35 min at 1 kHz: ranges of a longer recording go to several workers

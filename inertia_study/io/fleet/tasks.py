@@ -38,6 +38,7 @@ from inertia_study.analysis.fleet import failed_row, recording_row
 from inertia_study.dynamics.backends import DEFAULT_METHOD
 from inertia_study.dynamics.inertia import CHUNK_SIZE
 from inertia_study.errors import InertiaStudyError, TrajectoryError
+from inertia_study.io.fleet import SPLIT_SAMPLES
 from inertia_study.io.readers.robots import load_robot
 from inertia_study.io.readers.trajectories import TrajectoryOptions, limit_messages, load_trajectory
 from inertia_study.model.robot import Robot
@@ -63,9 +64,6 @@ class RobotSpec:
     def load(self) -> Robot:
         """The robot (reads its files)."""
         return load_robot(self.spec, drives=Path(self.drives) if self.drives else None)
-
-
-SPLIT_SAMPLES = 1 << 21  # ~2.1 M samples, 35 min at 1 kHz: ranges of a long recording go to other workers
 
 
 @dataclass(frozen=True)
