@@ -224,3 +224,39 @@ def test_long_recording_split_into_range_tasks(scheduler, tmp_path):
     for key in ("max_abs", "min", "max", "mean", "std"):
         close(row["summary"][key], expected[key])
     assert row["error"] is None and row["samples"] == 2000 and row["ranges"] == 4
+
+
+def test_ctrl_c_keeps_finished_results(scheduler, tmp_path):
+    """SIGINT to a running batch: one ERROR line, exit 1, every finished row in the cache; a rerun resumes."""
+    import signal
+
+    robot = load_robot(ROBOT)
+    data, out = tmp_path / "data", tmp_path / "out"
+    data.mkdir()
+    for k in range(6):
+        write_csv_trajectory(data / f"r{k}.csv", motion(robot, 400 + k, rate=1000.0, duration=30.0))
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+    process = subprocess.Popen([sys.executable, "-m", "inertia_study", "batch", str(data), "--robot", ROBOT, "-o", str(out),
+                                "--scheduler", scheduler, "--plain"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        deadline = time.monotonic() + 60
+        while not list(out.glob("cache/*/*.json")) and time.monotonic() < deadline and process.poll() is None:
+            time.sleep(0.05)
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    entries = list(out.glob("cache/*/*.json"))
+    done = len(entries)
+    assert process.returncode == 1
+    errors = [line for line in stderr.splitlines() if line.startswith("ERROR")]
+    assert errors == [f"ERROR: interrupted: {done} of 6 recordings done, their results kept in {out / 'cache'}; "
+                      "run the same command again to do the rest"], stderr
+    assert "Traceback" not in stderr and 1 <= done < 6
+    for entry in entries:
+        assert json.loads(entry.read_text())["error"] is None  # complete, readable rows
+    _, _, info = batch(data, out, scheduler)
+    assert info["run"]["cache_hits"] == done and info["run"]["computed"] == 6 - done

@@ -41,7 +41,9 @@ def eta_text(seconds: float | None) -> str:
 
 def rate_text(rate: float) -> str:
     """``1.23 M samples/s``."""
-    return f"{rate / 1e6:.3g} M samples/s" if rate >= 1e5 else f"{rate:.4g} samples/s"
+    if rate >= 1e5:
+        return f"{rate / 1e6:.3g} M samples/s"
+    return f"{rate / 1e3:.3g} k samples/s" if rate >= 1e3 else f"{rate:.3g} samples/s"
 
 
 class PlainProgress:

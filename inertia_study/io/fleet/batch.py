@@ -22,7 +22,14 @@ from inertia_study.analysis.fleet import failed_row, fleet_couplings, fleet_enve
 from inertia_study.errors import InertiaStudyError, OutputError
 from inertia_study.io.fleet.cache import ResultCache, result_key
 from inertia_study.io.fleet.inputs import content_hash, find_recordings
-from inertia_study.io.fleet.tasks import RecordingJob, RobotSpec, StudySettings, peak_rss, study_recording
+from inertia_study.io.fleet.tasks import (
+    RecordingJob,
+    RobotSpec,
+    StudySettings,
+    peak_rss,
+    settings_for,
+    study_recording,
+)
 from inertia_study.model.robot import Robot
 from inertia_study.version import __version__
 
@@ -173,12 +180,12 @@ def plan_batch(inputs: Sequence[str | Path], output: Path, *, robot: Robot, robo
         check_output_folder(output)
     recordings = find_recordings(inputs, exclude=[output])
     check_output_folder(output)
-    fingerprint = settings_fingerprint(robot_spec, settings)
     with ThreadPoolExecutor(max_workers=hash_threads) as pool:  # hashlib releases the GIL
         hashes = list(pool.map(content_hash, recordings))
     jobs = tuple(RecordingJob(path=str(path), robot=robot_spec, settings=settings) for path in recordings)
-    return BatchPlan(output=output, robot=robot, robot_spec=robot_spec, settings=settings, jobs=jobs,
-                     keys=tuple(result_key(h, fingerprint) for h in hashes))
+    keys = tuple(result_key(h, settings_fingerprint(robot_spec, settings_for(path, settings)))
+                 for h, path in zip(hashes, recordings))
+    return BatchPlan(output=output, robot=robot, robot_spec=robot_spec, settings=settings, jobs=jobs, keys=keys)
 
 
 def lost_task(job: RecordingJob, err: BaseException) -> dict:

@@ -120,12 +120,16 @@ def peak_rss() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
+def settings_for(path: str | Path, settings: StudySettings) -> StudySettings:
+    """The settings that apply to ``path``: a fleet mixes formats, and the MCAP options leave others alone."""
+    if Path(path).suffix.lower() == ".mcap" or not settings.reading.recording_only():
+        return settings
+    return replace(settings, reading=replace(settings.reading, topic=None, fix={}, time="auto", resample=None))
+
+
 def study_file(path: str, robot: Robot, settings: StudySettings, spec: RobotSpec) -> dict:
     """The fleet row of one recording (raises the project's errors)."""
-    reading = settings.reading
-    if Path(path).suffix.lower() != ".mcap":  # a fleet mixes formats: the MCAP options leave CSV files alone
-        reading = replace(reading, topic=None, fix={}, time="auto", resample=None)
-    trajectory = load_trajectory(Path(path), robot, reading)
+    trajectory = load_trajectory(Path(path), robot, settings_for(path, settings).reading)
     limits = limit_messages(Path(path), robot, trajectory)
     if limits and settings.strict_limits:
         raise TrajectoryError(limits[0])
