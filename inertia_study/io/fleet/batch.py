@@ -232,7 +232,7 @@ def run_batch(plan: BatchPlan, *, scheduler: str | None = None, workers: int | N
         try:
             compute(plan, todo, rows, cache, result, progress, report, scheduler=scheduler, workers=workers)
         except KeyboardInterrupt:
-            done = sum(row is not None for row in rows)
+            done = sum(cache.entry(key).is_file() for key in plan.keys)  # what a rerun will find
             raise BatchInterrupted(f"interrupted: {done} of {total} recordings done, their results kept in "
                                    f"{plan.output / CACHE_FOLDER}; run the same command again to do the rest") from None
     result.rows = [row for row in rows if row is not None]
