@@ -106,7 +106,7 @@ def main() -> None:
     robot = load_robot(ROBOT)
     out = args.folder / "out"
     shutil.rmtree(out, ignore_errors=True)
-    plan = plan_batch([args.folder / "data"], out, robot=robot, robot_spec=robot_spec_for(ROBOT, None, robot),
+    plan = plan_batch(paths, out, robot=robot, robot_spec=robot_spec_for(ROBOT, None, robot),
                       settings=StudySettings())
     cores = args.workers or machine_cores()
 
@@ -126,7 +126,7 @@ def main() -> None:
           f"start; task times sum to {sum(pool_seconds):.2f} s")
 
     shutil.rmtree(out, ignore_errors=True)
-    plan = plan_batch([args.folder / "data"], out, robot=robot, robot_spec=robot_spec_for(ROBOT, None, robot),
+    plan = plan_batch(paths, out, robot=robot, robot_spec=robot_spec_for(ROBOT, None, robot),
                       settings=StudySettings())
     started = time.perf_counter()
     result = run_batch(plan, workers=cores)

@@ -14,6 +14,23 @@ CONNECT_TIMEOUT = 5.0  # [s] to reach a scheduler
 WORKERS_TIMEOUT = 60.0  # [s] to wait for the workers asked for on an existing cluster
 
 
+# Local workers run one CPU-bound task at a time that allocates a chunk's temporaries again and
+# again: the statistical profiler (a thread sampling every stack each 10 ms) and glibc's
+# aggressive trimming that Dask sets for its nannies (MALLOC_TRIM_THRESHOLD_, which also turns
+# off malloc's adaptive mmap threshold, so every large temporary is a fresh mmap) slowed such
+# tasks 1.5 to 2 times side by side on a 2-core machine (docs/fleet.md).
+LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+UNSET_ENVIRON = ("MALLOC_TRIM_THRESHOLD_",)
+
+
+def spawn_environ() -> dict:
+    """The environment a nanny gives its worker, less what slows the study's tasks."""
+    import dask
+
+    environ = dask.config.get("distributed.nanny.pre-spawn-environ", default={}) or {}
+    return {key: value for key, value in environ.items() if key not in UNSET_ENVIRON}
+
+
 class ClusterError(InertiaStudyError, ConnectionError):
     """A scheduler that cannot be reached, or a cluster without the workers asked for."""
 
@@ -49,6 +66,7 @@ def dask_client(scheduler: str | None = None, *, workers: int | None = None,
 
     """
     check_workers(workers)
+    import dask
     from distributed import Client, LocalCluster
 
     cluster = None
@@ -59,8 +77,9 @@ def dask_client(scheduler: str | None = None, *, workers: int | None = None,
             text = " ".join(str(err).split())
             raise ClusterError(f"cannot reach the Dask scheduler at {scheduler!r} within {timeout:g} s ({text})") from None
     else:
-        cluster = LocalCluster(n_workers=workers or machine_cores(), threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+        with dask.config.set(LOCAL_WORKER_CONFIG | {"distributed.nanny.pre-spawn-environ": spawn_environ()}):
+            cluster = LocalCluster(n_workers=workers or machine_cores(), threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
         client = Client(cluster, set_as_default=False)
     try:
         if scheduler is not None and workers:
