@@ -103,7 +103,7 @@ def np_save_seconds(robot, trajectory, folder: Path) -> tuple[float, int]:
 def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
     """One variant in this process, then its references; returns the figures."""
     from inertia_study.analysis.statistics import study_inertia
-    from inertia_study.cli.analyze import FRAME_MEANING
+    from inertia_study.analysis.summary import FRAME_MEANING
     from inertia_study.io.writers.recordings import (
         check_recordings,
         open_recordings,

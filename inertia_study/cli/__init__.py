@@ -130,6 +130,7 @@ FLAGS = {  # library parameter names (InertiaStudyError.parameters) -> the optio
     "topic": "--topic",
     "wrench": "--wrench",
     "wrench_frame": "--wrench-frame",
+    "workers": "--workers",
 }
 
 
@@ -163,6 +164,7 @@ def _register() -> None:
     # each module adds its commands to ``app``
     from inertia_study.cli import (  # noqa: F401
         analyze,
+        batch,
         bounds,
         methods,
         recover,

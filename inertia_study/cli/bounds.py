@@ -16,8 +16,9 @@ from inertia_study.analysis.bounds import (
     DEFAULT_STARTS,
     WorkspaceBounds,
 )
+from inertia_study.analysis.summary import FRAME_MEANING, matrix_list
 from inertia_study.cli import app, user_errors
-from inertia_study.cli.analyze import FRAME_MEANING, check_choice, matrix_list
+from inertia_study.cli.analyze import check_choice
 from inertia_study.io.resources import DEFAULT_ROBOT
 from inertia_study.io.tables import ZERO, fmt, matrix_table, table
 from inertia_study.model.drives import FRAMES

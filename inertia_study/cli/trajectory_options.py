@@ -104,9 +104,8 @@ def load_inputs(robot_spec: str | None, trajectory_file: Path, drives: Path | No
     from inertia_study.cli.console import Progress
     from inertia_study.errors import InertiaStudyError, TrajectoryError
     from inertia_study.io.readers.robots import load_robot
-    from inertia_study.io.readers.trajectories import load_trajectory
+    from inertia_study.io.readers.trajectories import limit_messages, load_trajectory
     from inertia_study.io.resources import DEFAULT_ROBOT
-    from inertia_study.trajectory.trajectory import limit_excursions
 
     topic = options.topic if options is not None else None
     spec, told, assumed = robot_choice(trajectory_file, robot_spec, DEFAULT_ROBOT, topic)
@@ -120,22 +119,10 @@ def load_inputs(robot_spec: str | None, trajectory_file: Path, drives: Path | No
         raise
     for note in trajectory.notes:
         warn(note)
-    for excursion in limit_excursions(trajectory.q, robot.lower, robot.upper) if check_limits else []:
-        message = limit_message(trajectory_file, robot, trajectory, excursion)
+    for message in limit_messages(trajectory_file, robot, trajectory) if check_limits else []:
         if strict_limits:
             raise TrajectoryError(message)
         warn(message)
     if told:  # last: an error above stays the only line
         warn(told)
     return robot, trajectory
-
-
-def limit_message(path: Path, robot, trajectory, e) -> str:
-    """One line: where an axis first leaves its limits, in how many samples, and by how much at most."""
-    revolute = robot.joint_types[e.axis] == "revolute"
-    unit = "rad" if revolute else "m"
-    degrees = f" = {math.degrees(e.excess):.3g} deg" if revolute else ""
-    t = trajectory.t
-    return (f"{path}: joint {robot.joint_names[e.axis]!r} leaves its limits at sample {e.first} (t = {t[e.first]:.6g} s); "
-            f"{e.samples} of {trajectory.samples} samples outside, by at most {e.excess:.3g} {unit}{degrees} "
-            f"(t = {t[e.worst]:.6g} s: {e.value:.6g} beyond {e.bound:.6g} {unit})")

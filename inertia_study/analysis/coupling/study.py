@@ -3,14 +3,14 @@
 Two streaming passes over the trajectory, each holding one chunk of H in memory:
 
 1. :func:`inertia_study.analysis.statistics.study_inertia` with a :class:`~inertia_study.analysis.coupling.metrics.CouplingAccumulator`
-   sink: element statistics, normalised couplings, coupling torques; and, for a fixed base, a
-   :class:`~inertia_study.analysis.torques.TorqueSink`: the joint torques and their parts;
+   sink: element statistics, normalised couplings, coupling torques;
 2. the simplified models built from pass 1 (flags, nominal diagonal, blocks) and their
    torque errors, plus the envelope of the plotted elements.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -44,7 +44,7 @@ from inertia_study.analysis.coupling.simplify import (
     masked_model,
     recommend,
 )
-from inertia_study.analysis.statistics import ChunkSink, ElementStats, study_inertia
+from inertia_study.analysis.statistics import ChunkSink, ElementAccumulator, ElementStats
 from inertia_study.analysis.torques import TorqueSink, TorqueStats
 from inertia_study.dynamics.backends import DEFAULT_METHOD
 from inertia_study.dynamics.inertia import CHUNK_SIZE, iter_inertia
@@ -162,6 +162,126 @@ def plotted_elements(flags: CouplingFlags, count: int) -> list[tuple[int, int]]:
     return [(i, i) for i in range(n)] + [(int(rows[k]), int(cols[k])) for k in order]
 
 
+def iter_range(robot: Robot, trajectory: Trajectory, samples: slice, *, method: str,
+               chunk_size: int) -> Iterator[tuple[slice, np.ndarray]]:
+    """``(samples, H)`` chunks of the sample range ``samples``, with indices into the whole trajectory."""
+    start = samples.start or 0
+    for chunk, H in iter_inertia(robot, trajectory.q[samples], method=method, chunk_size=chunk_size):
+        yield slice(chunk.start + start, chunk.stop + start), H
+
+
+@dataclass
+class FirstPass:
+    """Pass 1 over a range of samples: element statistics and coupling metrics, still open.
+
+    ``merge`` folds in the pass over the range that follows, so a long trajectory can be
+    cut into ranges studied apart (in other processes) and joined in order.
+    """
+
+    elements: ElementAccumulator
+    coupling: CouplingAccumulator
+
+    def merge(self, other: FirstPass) -> None:
+        """Fold in the pass over the samples that follow."""
+        self.elements.merge(other.elements)
+        self.coupling.merge(other.coupling)
+
+
+def first_pass(robot: Robot, trajectory: Trajectory, samples: slice | None = None, *, method: str = DEFAULT_METHOD,
+               chunk_size: int = CHUNK_SIZE, sinks: Sequence[ChunkSink] = ()) -> FirstPass:
+    """Pass 1 over ``samples`` (default: all) of ``trajectory``; each chunk also goes to ``sinks``."""
+    done = FirstPass(ElementAccumulator(robot.n), CouplingAccumulator(trajectory.qdd))
+    for chunk, H in iter_range(robot, trajectory, samples or slice(0, trajectory.samples), method=method,
+                               chunk_size=chunk_size):
+        done.elements.add(chunk, H)
+        done.coupling.add(chunk, H)
+        for sink in sinks:
+            sink(chunk, H)
+    return done
+
+
+@dataclass(frozen=True)
+class ModelPlan:
+    """What pass 1 decides: the statistics, reference torques, flags and the models to validate."""
+
+    elements: ElementStats
+    coupling: CouplingStats
+    reference: ReferenceTorque
+    flags: CouplingFlags
+    models: tuple[SimplifiedModel, ...]
+    plotted: tuple[tuple[int, int], ...]
+
+
+def plan_models(robot: Robot, first: FirstPass, options: CouplingOptions) -> ModelPlan:
+    """The flags and simplified models from pass 1 over the whole trajectory."""
+    user_blocks = check_partition(options.blocks, robot.n) if options.blocks is not None else None
+    elements = first.elements.result()
+    coupling = first.coupling.result()
+    reference = reference_torque(robot.drives, coupling.inertial_max, kind=options.reference)
+    flags = flag_couplings(coupling, reference, options.thresholds)
+    nominal_values = np.diag(getattr(elements, options.nominal)).copy()
+    share = coupling.share(reference.values)[options.budget_metric]
+    strong = flags.k_max > options.thresholds.coupling
+    np.fill_diagonal(strong, False)
+    partition = user_blocks or choose_blocks(strong, share, options.budget)
+    models = build_models(robot.n, flags, nominal_values, partition, options.nominal)
+    return ModelPlan(elements=elements, coupling=coupling, reference=reference, flags=flags, models=models,
+                     plotted=tuple(plotted_elements(flags, options.series)))
+
+
+@dataclass
+class SecondPass:
+    """Pass 2 over a range of samples: the models' torque errors and the plotted envelope."""
+
+    errors: ModelErrorAccumulator
+    recorder: EnvelopeRecorder
+
+    def merge(self, other: SecondPass) -> None:
+        """Fold in the pass over the samples that follow."""
+        self.errors.merge(other.errors)
+        self.recorder.merge(other.recorder)
+
+
+def second_pass(robot: Robot, trajectory: Trajectory, plan: ModelPlan, samples: slice | None = None, *,
+                options: CouplingOptions, method: str = DEFAULT_METHOD, chunk_size: int = CHUNK_SIZE,
+                advance: Callable[[int], object] | None = None) -> SecondPass:
+    """Pass 2 over ``samples`` (default: all) of ``trajectory``."""
+    done = SecondPass(ModelErrorAccumulator(plan.models, trajectory.qdd),
+                      EnvelopeRecorder(plan.plotted, trajectory.t, points=options.series_points))
+    for chunk, H in iter_range(robot, trajectory, samples or slice(0, trajectory.samples), method=method,
+                               chunk_size=chunk_size):
+        done.errors.add(chunk, H)
+        done.recorder.add(chunk, H)
+        if advance is not None:
+            advance(chunk.stop - chunk.start)
+    return done
+
+
+def finish_study(robot: Robot, trajectory: Trajectory, plan: ModelPlan, second: SecondPass, *,
+                 options: CouplingOptions, method: str, torques: TorqueStats | None = None) -> CouplingStudy:
+    """The study from both passes over the whole trajectory."""
+    results = second.errors.result()
+    ratio = plan.elements.diagonal()["ratio"]
+    reference = plan.reference
+    return CouplingStudy(
+        robot=robot,
+        trajectory=trajectory,
+        method=method,
+        elements=plan.elements,
+        coupling=plan.coupling,
+        reference=reference,
+        flags=plan.flags,
+        ratio=ratio,
+        variation=options.variation.classify(ratio),
+        models=plan.models,
+        errors=results,
+        recommended=recommend(plan.models, results, reference.values, options.budget, metric=options.budget_metric),
+        options=options,
+        envelope=second.recorder.result(),
+        torques=torques,
+    )
+
+
 def study_coupling(
     robot: Robot,
     trajectory: Trajectory,
@@ -174,53 +294,24 @@ def study_coupling(
 ) -> CouplingStudy:
     """Run both passes of the coupling study along ``trajectory`` (torques under ``loads`` too, fixed base only).
 
-    Each pass is a stage of ``progress``.
+    Each pass is a stage of ``progress``. The passes are also available one range of samples
+    at a time (:func:`first_pass`, :func:`plan_models`, :func:`second_pass`,
+    :func:`finish_study`), for a trajectory studied in pieces by several processes.
     """
     options = options or CouplingOptions()
-    user_blocks = check_partition(options.blocks, robot.n) if options.blocks is not None else None
-    accumulator = CouplingAccumulator(trajectory.qdd)
+    if options.blocks is not None:
+        check_partition(options.blocks, robot.n)
     # a floating base gets torques only when asked for (and TorqueModel refuses them)
     torque_sink = TorqueSink(robot, trajectory, loads) if loads is not None or not robot.base_dofs else None
     with progress.stage("pass 1 of 2: statistics and couplings", total=trajectory.samples) as advance:
         def count(samples: slice, H: np.ndarray) -> None:
             advance(samples.stop - samples.start)
 
-        sinks: list[ChunkSink] = [accumulator.add, count]
-        if torque_sink is not None:
-            sinks.append(torque_sink)
-        elements = study_inertia(robot, trajectory, method=method, chunk_size=chunk_size, sinks=sinks)
-    coupling = accumulator.result()
-    reference = reference_torque(robot.drives, coupling.inertial_max, kind=options.reference)
-    flags = flag_couplings(coupling, reference, options.thresholds)
-    nominal_values = np.diag(getattr(elements, options.nominal)).copy()
-    share = coupling.share(reference.values)[options.budget_metric]
-    strong = flags.k_max > options.thresholds.coupling
-    np.fill_diagonal(strong, False)
-    partition = user_blocks or choose_blocks(strong, share, options.budget)
-    models = build_models(robot.n, flags, nominal_values, partition, options.nominal)
-    errors = ModelErrorAccumulator(models, trajectory.qdd)
-    recorder = EnvelopeRecorder(plotted_elements(flags, options.series), trajectory.t, points=options.series_points)
+        sinks: list[ChunkSink] = [count] if torque_sink is None else [count, torque_sink]
+        first = first_pass(robot, trajectory, method=method, chunk_size=chunk_size, sinks=sinks)
+    plan = plan_models(robot, first, options)
     with progress.stage("pass 2 of 2: model errors", total=trajectory.samples) as advance:
-        for samples, H in iter_inertia(robot, trajectory.q, method=method, chunk_size=chunk_size):
-            errors.add(samples, H)
-            recorder.add(samples, H)
-            advance(samples.stop - samples.start)
-    results = errors.result()
-    ratio = elements.diagonal()["ratio"]
-    return CouplingStudy(
-        robot=robot,
-        trajectory=trajectory,
-        method=method,
-        elements=elements,
-        coupling=coupling,
-        reference=reference,
-        flags=flags,
-        ratio=ratio,
-        variation=options.variation.classify(ratio),
-        models=models,
-        errors=results,
-        recommended=recommend(models, results, reference.values, options.budget, metric=options.budget_metric),
-        options=options,
-        envelope=recorder.result(),
-        torques=None if torque_sink is None else torque_sink.result(),
-    )
+        second = second_pass(robot, trajectory, plan, options=options, method=method, chunk_size=chunk_size,
+                             advance=advance)
+    return finish_study(robot, trajectory, plan, second, options=options, method=method,
+                        torques=None if torque_sink is None else torque_sink.result())

@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -15,7 +16,12 @@ import numpy as np
 from inertia_study.errors import TrajectoryError
 from inertia_study.io.readers.trajectory_csv import read_csv_trajectory
 from inertia_study.model.robot import Robot
-from inertia_study.trajectory.trajectory import Trajectory, looks_like_degrees, window_trajectory
+from inertia_study.trajectory.trajectory import (
+    Trajectory,
+    limit_excursions,
+    looks_like_degrees,
+    window_trajectory,
+)
 
 READERS = {".csv": "CSV trajectory", ".yaml": "motion program", ".yml": "motion program", ".mcap": "rosbag2 MCAP recording"}
 
@@ -93,3 +99,19 @@ def load_trajectory(path: Path, robot: Robot, options: TrajectoryOptions | None 
     if options.start is None and options.end is None:
         return trajectory
     return window_trajectory(trajectory, options.start, options.end)
+
+
+def limit_messages(path: Path, robot: Robot, trajectory: Trajectory) -> list[str]:
+    """One line per axis that leaves its limits: where first, in how many samples, by how much at most.
+
+    A warning, or an error when limits are strict.
+    """
+    t, lines = trajectory.t, []
+    for e in limit_excursions(trajectory.q, robot.lower, robot.upper):
+        revolute = robot.joint_types[e.axis] == "revolute"
+        unit = "rad" if revolute else "m"
+        degrees = f" = {math.degrees(e.excess):.3g} deg" if revolute else ""
+        lines.append(f"{path}: joint {robot.joint_names[e.axis]!r} leaves its limits at sample {e.first} "
+                     f"(t = {t[e.first]:.6g} s); {e.samples} of {trajectory.samples} samples outside, by at most "
+                     f"{e.excess:.3g} {unit}{degrees} (t = {t[e.worst]:.6g} s: {e.value:.6g} beyond {e.bound:.6g} {unit})")
+    return lines
