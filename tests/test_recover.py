@@ -163,7 +163,8 @@ def run_until(folder, pattern: str, size: int, timeout: float = 120.0):
     deadline = time.monotonic() + timeout
     try:
         while time.monotonic() < deadline and child.poll() is None:
-            if any(p.stat().st_size >= size for p in folder.glob(pattern)):
+            # both recordings under way (the .rrd partial appears after the MCAP one on a loaded machine)
+            if any(p.stat().st_size >= size for p in folder.glob(pattern)) and any(folder.glob(".run.rrd.*.partial")):
                 break
             time.sleep(0.02)
     finally:

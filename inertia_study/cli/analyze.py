@@ -5,14 +5,10 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
-import numpy as np
 import typer
 
-from inertia_study.analysis.drive_check import check_drives
-from inertia_study.analysis.statistics import ElementStats, study_inertia
-from inertia_study.analysis.summary import FRAME_MEANING, inertia_summary
 from inertia_study.cli import app, user_errors, warn
 from inertia_study.cli.console import Progress, wrote
 from inertia_study.cli.load_options import (
@@ -42,11 +38,13 @@ from inertia_study.cli.trajectory_options import (
 )
 from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD
 from inertia_study.io.resources import DEFAULT_TRAJECTORY
-from inertia_study.io.tables import ZERO, fmt, matrix_table, table
 from inertia_study.io.writers.outputs import check_output, write_text_atomic
-from inertia_study.model.drives import FRAMES
-from inertia_study.model.units import element_units
 from inertia_study.stages import stage
+
+if TYPE_CHECKING:  # for annotations only: the modules load when a command runs, not for --help
+    import numpy as np
+
+    from inertia_study.analysis.statistics import ElementStats
 
 
 def check_choice(value: str, choices: tuple[str, ...] | list[str], option: str) -> str:
@@ -103,6 +101,10 @@ def analyze(
     Also the variation of each axis' effective inertia (min, max, max/min of the diagonal), the
     joint torques with their parts and the drive check of every axis (docs/torques.md).
     """
+    from inertia_study.analysis.drive_check import check_drives
+    from inertia_study.analysis.statistics import study_inertia
+    from inertia_study.model.drives import FRAMES
+
     if profile:
         import time as clock
 
@@ -208,6 +210,8 @@ def profile_table(stages, wall: float) -> str:
     ``read`` is the reading alone: the derivative estimation inside it is its own row.
     Stages on other threads (compression, file writes) overlap the main thread's.
     """
+    from inertia_study.io.tables import table
+
     rows = []
     seconds = dict(stages.seconds)
     if "read" in seconds and "derivatives" in seconds:
@@ -215,7 +219,6 @@ def profile_table(stages, wall: float) -> str:
     for name, _, calls in stages.rows():
         rows.append([name, f"{seconds[name]:.3f}", f"{100 * seconds[name] / wall:.0f} %", str(calls)])
     rows.append(["wall (whole command)", f"{wall:.3f}", "100 %", ""])
-    from inertia_study.io.tables import table
 
     note = "stages on other threads (MCAP compress, MCAP write, rrd write) overlap the others"
     return "profile\n" + table(["stage", "busy [s]", "of wall", "calls"], rows) + f"\n{note}"
@@ -256,6 +259,8 @@ def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: s
     MCAP times start at the trajectory's own time base (a recording's first stamp), else at
     the start of this run (``created_utc`` in the metadata, whole seconds).
     """
+    from inertia_study.analysis.statistics import study_inertia
+    from inertia_study.analysis.summary import FRAME_MEANING
     from inertia_study.io.writers.recordings import (
         check_recordings,
         open_recordings,
@@ -279,6 +284,8 @@ def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: s
 
 def summary(robot, trajectory, stats: ElementStats, method: str, *, cartesian=None) -> dict:
     """The JSON object of ``analyze --json`` (with ``cartesian``: a ``cartesian`` key)."""
+    from inertia_study.analysis.summary import inertia_summary
+
     out = inertia_summary(robot, trajectory, stats, method)
     if cartesian is not None:
         from inertia_study.cli.cartesian import cartesian_summary
@@ -289,6 +296,10 @@ def summary(robot, trajectory, stats: ElementStats, method: str, *, cartesian=No
 
 def report(robot, trajectory, stats: ElementStats, header: list[str] | None = None, *, cartesian=None) -> str:
     """The tables of ``analyze``; ``header`` lines go below the drives line; ``cartesian``: the operational-space inertia after them."""
+    from inertia_study.analysis.summary import FRAME_MEANING
+    from inertia_study.io.tables import fmt, matrix_table, table
+    from inertia_study.model.units import element_units
+
     labels = [str(k + 1) for k in range(robot.n)]
     units = element_units(robot, stats.frame)
     unit_set = sorted({u for row in units for u in row})
@@ -353,6 +364,7 @@ def rectangle_table(values: np.ndarray, rows: list[str], columns: list[str]) -> 
     """A matrix with row and column labels."""
     from inertia_study.io.tables import fmt, table
 
+
     return table(["", *columns], [[rows[i], *(fmt(x) for x in values[i])] for i in range(len(rows))])
 
 
@@ -370,6 +382,7 @@ def torque_report(robot, torques, checks) -> str:
     """The torque and drive-check tables of ``analyze``."""
     from inertia_study.analysis.drive_check import drive_check_summary
     from inertia_study.dynamics.torque import PARTS
+    from inertia_study.io.tables import ZERO, fmt, table
 
     names = [f"{i + 1} {robot.joint_names[i]}" for i in range(robot.n)]
     loads = [f"gravity ({', '.join(f'{g:g}' for g in torques.gravity)}) m/s^2"]
@@ -409,6 +422,8 @@ def torque_report(robot, torques, checks) -> str:
 
 def limit_cell(value, limit, margin) -> str:
     """``value / limit (margin %)``, or the value alone when there is no limit."""
+    from inertia_study.io.tables import fmt
+
     if value is None:
         return "-"
     if limit is None:
@@ -438,6 +453,8 @@ def sweep_summary(points, robot, frame: str) -> dict:
 
 def sweep_report(points, robot, frame: str) -> str:
     """The payload sweep of ``analyze``: one column per mass."""
+    from inertia_study.io.tables import fmt, table
+
     masses = [f"{p.mass:g} kg" for p in points]
     rows = []
     for i in range(robot.n):

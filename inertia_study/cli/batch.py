@@ -24,7 +24,6 @@ from inertia_study.cli.trajectory_options import End, Fix, Resample, Start, Time
 from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD
 from inertia_study.errors import InertiaStudyError
 from inertia_study.io.fleet import SPLIT_SAMPLES
-from inertia_study.model.drives import FRAMES
 
 
 class NothingStudied(InertiaStudyError, ValueError):
@@ -135,6 +134,7 @@ def batch(
     from inertia_study.io.fleet.cluster import check_workers
     from inertia_study.io.fleet.tasks import StudySettings
     from inertia_study.io.readers.robots import load_robot
+    from inertia_study.model.drives import FRAMES
 
     check_choice(frame, FRAMES, "--frame")
     check_choice(method, list(BACKENDS), "--method")

@@ -4,26 +4,19 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
 import typer
 
-from inertia_study.analysis.bounds import (
-    AGREEMENT,
-    CONSTANT,
-    DEFAULT_SAMPLES,
-    DEFAULT_STARTS,
-    WorkspaceBounds,
-)
-from inertia_study.analysis.summary import FRAME_MEANING, matrix_list
 from inertia_study.cli import app, user_errors
 from inertia_study.cli.analyze import check_choice
 from inertia_study.io.resources import DEFAULT_ROBOT
-from inertia_study.io.tables import ZERO, fmt, matrix_table, table
-from inertia_study.model.drives import FRAMES
-from inertia_study.model.robot import Robot
-from inertia_study.model.units import element_units
+
+if TYPE_CHECKING:  # for annotations only: the modules load when a command runs, not for --help
+    import numpy as np
+
+    from inertia_study.analysis.bounds import WorkspaceBounds
+    from inertia_study.model.robot import Robot
 
 
 @app.command("bounds")
@@ -33,8 +26,8 @@ def bounds(
         help="Name in robots/, example-robot-data name, or .yaml/.urdf/.xml path.")] = DEFAULT_ROBOT,
     drives: Annotated[Path | None, typer.Option(help="Drive-train overlay (YAML keyed by joint name).")] = None,
     frame: Annotated[str, typer.Option(help="link | paper | motor.")] = "paper",
-    samples: Annotated[int, typer.Option(min=1, help="Sobol points over the joint limits (rounded up to a power of two).")] = DEFAULT_SAMPLES,
-    starts: Annotated[int, typer.Option(min=0, help="Local refinements (SLSQP) per extreme; 0: sampling only.")] = DEFAULT_STARTS,
+    samples: Annotated[int | None, typer.Option(min=1, show_default=False, help="Sobol points over the joint limits (rounded up to a power of two; default 2^18).")] = None,
+    starts: Annotated[int | None, typer.Option(min=0, show_default=False, help="Local refinements (SLSQP) per extreme; 0: sampling only (default 4).")] = None,
     seed: Annotated[int, typer.Option(help="Seed of the scrambled Sobol sequence.")] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")] = False,
     output: Annotated[Path | None, typer.Option("--output", "-o", help="Write the tables (or JSON) to this file.")] = None,
@@ -47,6 +40,7 @@ def bounds(
     from inertia_study.analysis.bounds import workspace_bounds
     from inertia_study.io.readers.robots import load_robot
     from inertia_study.io.writers.outputs import check_output, write_text_atomic
+    from inertia_study.model.drives import FRAMES
 
     check_choice(frame, FRAMES, "--frame")
     if output is not None:
@@ -54,6 +48,10 @@ def bounds(
     robot = load_robot(robot_spec, drives=drives)
     # --payload (issue 10 part 3): robot = with_payload(robot, payload, frame=payload_frame) here;
     # the bounds are those of whatever robot is passed.
+    from inertia_study.analysis.bounds import DEFAULT_SAMPLES, DEFAULT_STARTS
+
+    samples = DEFAULT_SAMPLES if samples is None else samples
+    starts = DEFAULT_STARTS if starts is None else starts
     link = workspace_bounds(robot, samples=samples, starts=starts, seed=seed)
     result = link.referred(robot.drives, frame)
     if json_out:
@@ -68,11 +66,15 @@ def bounds(
 
 def vectors(values: np.ndarray) -> Any:
     """Nested lists of plain floats, NaN as null."""
+    import numpy as np
+
     return [vectors(v) for v in values] if values.ndim else (float(values) if np.isfinite(values) else None)
 
 
 def tightness(link: WorkspaceBounds) -> dict:
     """How far refinement moved the sampled extremes, and how many starts agreed (JSON-ready)."""
+    import numpy as np
+
     out = {}
     for name, extremes in (("inertia", link.inertia), ("coupling", link.coupling)):
         n = extremes.min.shape[0]
@@ -93,6 +95,11 @@ def tightness(link: WorkspaceBounds) -> dict:
 
 def bounds_summary(robot: Robot, link: WorkspaceBounds, result: WorkspaceBounds, starts: int) -> dict:
     """The JSON object of ``bounds --json``: ``max_abs``, ``min``, ``max``, ``argmax`` in the chosen frame, and more."""
+    import numpy as np
+
+    from inertia_study.analysis.summary import FRAME_MEANING, matrix_list
+    from inertia_study.model.units import element_units
+
     inertia = result.inertia
     effective = link.effective_inertia(robot.drives)
     rows, cols = np.triu_indices(robot.n, k=1)
@@ -132,6 +139,8 @@ def bounds_summary(robot: Robot, link: WorkspaceBounds, result: WorkspaceBounds,
 
 def where(robot: Robot, q: np.ndarray, axes: np.ndarray | None = None) -> str:
     """A joint vector (of ``axes``, default all) as ``(0.0, 12.5, -90.0)``: deg for revolute axes, m for prismatic ones."""
+    import numpy as np
+
     kinds = np.array(robot.joint_types)[axes if axes is not None else slice(None)]
     parts = [f"{np.degrees(x):.1f}" if kind == "revolute" else f"{x:.3g}m" for x, kind in zip(q, kinds, strict=True)]
     return "(" + ", ".join("0.0" if p == "-0.0" else p for p in parts) + ")"
@@ -139,11 +148,15 @@ def where(robot: Robot, q: np.ndarray, axes: np.ndarray | None = None) -> str:
 
 def flat(extremes, scale: float) -> np.ndarray:
     """``(n, n)`` bool: elements whose range is below rounding (:data:`CONSTANT` of ``scale``), reached anywhere."""
+    from inertia_study.analysis.bounds import CONSTANT
+
     return extremes.max - extremes.min <= CONSTANT * scale
 
 
 def extreme_cells(robot: Robot, extremes, i: int, j: int, constant: np.ndarray, floor: float) -> list[str]:
     """``[min, where, max, where]`` of element ``(i, j)``; ``~0`` below ``floor``, ``(any)`` where constant."""
+    from inertia_study.io.tables import fmt
+
     def value(x: float) -> str:
         return "~0" if abs(x) < floor else fmt(x)
 
@@ -154,6 +167,12 @@ def extreme_cells(robot: Robot, extremes, i: int, j: int, constant: np.ndarray, 
 
 def bounds_report(robot: Robot, link: WorkspaceBounds, result: WorkspaceBounds, starts: int) -> str:
     """The tables of ``bounds``."""
+    import numpy as np
+
+    from inertia_study.analysis.summary import FRAME_MEANING
+    from inertia_study.io.tables import ZERO, fmt, matrix_table, table
+    from inertia_study.model.units import element_units
+
     labels = [str(k + 1) for k in range(robot.n)]
     units = element_units(robot, result.frame)
     unit_set = sorted({u for row in units for u in row})
@@ -203,12 +222,18 @@ def bounds_report(robot: Robot, link: WorkspaceBounds, result: WorkspaceBounds, 
 
 def where_range(robot: Robot, k: int, link: WorkspaceBounds) -> str:
     """``lo..hi`` of axis ``k`` in deg (revolute) or m."""
+    import numpy as np
+
+    from inertia_study.io.tables import fmt
+
     scale = 180.0 / np.pi if robot.joint_types[k] == "revolute" else 1.0
     return f"{fmt(link.lower[k] * scale)}..{fmt(link.upper[k] * scale)}"
 
 
 def tightness_lines(tight: dict) -> list[str]:
     """The closing lines on how tight the bounds are."""
+    from inertia_study.analysis.bounds import AGREEMENT
+
     lines = ["Tightness (every extreme is a value H takes in the box: the true range is at least this wide)"]
     for name, what in (("inertia", "elements of H"), ("coupling", "couplings")):
         t = tight[name]

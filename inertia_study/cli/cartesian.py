@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from inertia_study.analysis.cartesian import AXES, CartesianStats, cartesian_units
-from inertia_study.analysis.statistics import ElementStats
-from inertia_study.io.tables import fmt, table
+if TYPE_CHECKING:  # for annotations only: the modules load when a command runs, not for --help
+    from inertia_study.analysis.cartesian import CartesianStats
+    from inertia_study.analysis.statistics import ElementStats
 
 REFERENCE = "the tool frame's origin, world axes (LOCAL_WORLD_ALIGNED); linear rows first"
 
@@ -20,6 +19,8 @@ def number(x: float) -> float | None:
 
 def block(stats: ElementStats | None, used: int, condition_max: float, m: int) -> dict:
     """Statistics of one block (m x m) as plain lists; null where no sample was usable."""
+    import numpy as np
+
 
     def matrix(values: np.ndarray | None) -> list | None:
         return None if values is None else [[float(x) for x in row[:m]] for row in values[:m]]
@@ -36,6 +37,8 @@ def block(stats: ElementStats | None, used: int, condition_max: float, m: int) -
 
 def cartesian_summary(c: CartesianStats) -> dict:
     """The ``cartesian`` object of ``analyze --json``: ``max_abs``, ``min``, ``max`` (6 x 6), ``condition_max``, and the translational block."""
+    from inertia_study.analysis.cartesian import AXES, cartesian_units
+
     units = cartesian_units()
     return {
         "tool_frame": c.tool_frame,
@@ -52,6 +55,9 @@ def cartesian_summary(c: CartesianStats) -> dict:
 
 def element_rows(stats: ElementStats, m: int) -> list[list[str]]:
     """``[element, min, max, max |L|, unit]`` of the upper triangle of an m x m block."""
+    from inertia_study.analysis.cartesian import AXES, cartesian_units
+    from inertia_study.io.tables import fmt
+
     units = cartesian_units()
     return [[f"L_{AXES[i]}_{AXES[j]}", fmt(stats.min[i, j]), fmt(stats.max[i, j]), fmt(stats.max_abs[i, j]), units[i][j]]
             for i in range(m) for j in range(i, m)]
@@ -59,6 +65,8 @@ def element_rows(stats: ElementStats, m: int) -> list[list[str]]:
 
 def cartesian_report(c: CartesianStats) -> list[str]:
     """The lines of ``analyze --cartesian`` after Table 1."""
+    from inertia_study.io.tables import fmt, table
+
     lines = [f"Operational-space inertia at the tool frame {c.tool_frame!r} ({REFERENCE}): Lambda = (J H^-1 J^T)^-1"]
     for name, stats, used, condition, m in (
         ("6 x 6", c.full, c.full_samples, c.condition_max, 6),

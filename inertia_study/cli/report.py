@@ -10,9 +10,8 @@ from __future__ import annotations
 import json
 from dataclasses import replace
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
-import numpy as np
 import typer
 
 from inertia_study.cli import app, user_errors, warn
@@ -44,9 +43,10 @@ from inertia_study.cli.trajectory_options import (
     trajectory_options,
 )
 from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD
-from inertia_study.io.readers.trajectories import TrajectoryOptions
 from inertia_study.io.resources import DEFAULT_TRAJECTORY
-from inertia_study.model.drives import FRAMES
+
+if TYPE_CHECKING:  # for annotations only: the modules load when a command runs, not for --help
+    from inertia_study.io.readers.trajectories import TrajectoryOptions
 
 RobotOption = Annotated[str | None, typer.Option("--robot",
     help="Name in robots/, example-robot-data name, or .yaml/.urdf/.xml path (default: the program's or recording's robot, else rl15).")]
@@ -171,6 +171,8 @@ def export(
     force: Force = False,
 ) -> None:
     """Write MODEL.json: the simplified inertia model, per-axis plants and tuned controllers for python-control."""
+    import numpy as np
+
     from inertia_study.control.export import EXPORT_FRAMES, build_export
     from inertia_study.control.tuning import check_request
     from inertia_study.io.model_json import write_model
@@ -240,8 +242,11 @@ def report(
     force: Force = False,
 ) -> None:
     """Coupling report: Table 1, Fig. 3-style plots, coupling flags, simplified-model errors, pole spread, torques, drive check."""
+    import numpy as np
+
     from inertia_study.control.tuning import check_request
     from inertia_study.io.writers.report import build_report, check_report_target, write_report
+    from inertia_study.model.drives import FRAMES
 
     check_choice(frame, FRAMES, "--frame")
     check_report_target(output, inputs=run_inputs(robot_spec, trajectory_file, drives), force=force)

@@ -5,19 +5,16 @@ from __future__ import annotations
 import json
 import textwrap
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
-import numpy as np
 import typer
 
 from inertia_study.cli import app, user_errors
 from inertia_study.cli.trajectory_options import Base
 from inertia_study.errors import InertiaStudyError
-from inertia_study.io.readers.robot_files import example_robot_names
-from inertia_study.io.readers.robots import load_robot, shipped_drives, shipped_robots
-from inertia_study.io.tables import fmt, table
-from inertia_study.model.drives import RPM
-from inertia_study.model.robot import Robot
+
+if TYPE_CHECKING:  # for annotations only: the modules load when a command runs, not for --help
+    from inertia_study.model.robot import Robot
 
 
 @app.command("robots")
@@ -26,6 +23,8 @@ def list_robots(
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of the table.")] = False,
 ) -> None:
     """List the robots: descriptions in robots/, and example-robot-data names."""
+    from inertia_study.io.tables import table
+
     entries = robot_entries()
     if json_out:
         print(json.dumps({"robots": entries}, indent=1))
@@ -47,6 +46,9 @@ def robot_entries() -> list[dict]:
     give their axes; the other example-robot-data names are listed only (loading all of them
     would take seconds).
     """
+    from inertia_study.io.readers.robot_files import example_robot_names
+    from inertia_study.io.readers.robots import load_robot, shipped_drives, shipped_robots
+
     entries = []
     for name, path in shipped_robots().items():
         robot = load_robot(name)
@@ -103,6 +105,8 @@ def drive_summary(robot: Robot) -> str:
 
 def robot_dict(robot: Robot) -> dict:
     """Joints, limits and drive trains as one JSON-ready object (SI units)."""
+    import numpy as np
+
 
     def num(x: float) -> float | None:
         return float(x) if np.isfinite(x) else None
@@ -135,6 +139,12 @@ def show_robot(
     base: Base = "auto",
 ) -> None:
     """Show a robot's joints, limits and drive trains."""
+    import numpy as np
+
+    from inertia_study.io.readers.robots import load_robot
+    from inertia_study.io.tables import fmt, table
+    from inertia_study.model.drives import RPM
+
     robot = load_robot(name, drives=drives, base=base)
     if json_out:
         print(json.dumps(robot_dict(robot), indent=1))

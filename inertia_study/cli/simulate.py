@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 from typing import Annotated
 
-import numpy as np
 import typer
 
 from inertia_study.cli import app, user_errors
@@ -77,6 +76,8 @@ def simulate(
     end: End = None,
 ) -> None:
     """Simulate the five simplified models in closed loop: tracking errors (joint, tool), saturation, recommendation."""
+    import numpy as np
+
     from inertia_study.control.simulation.study import closed_loop_summary, simulate_study
     from inertia_study.control.tuning import check_request
 
@@ -100,6 +101,8 @@ def simulate(
 
 def closed_loop_text(s: dict, robot: str, trajectory: str) -> str:
     """The table ``simulate`` prints."""
+    import numpy as np
+
     from inertia_study.io.tables import table
 
     c = s["controller"]
