@@ -152,8 +152,9 @@ def test_header_or_log_time(tmp_path):
     tr = read(path)
     np.testing.assert_allclose(tr.t, t, atol=1e-12)
     assert "header stamps are zero in all messages: using the log time" in tr.notes
-    with pytest.raises(TrajectoryError, match="zero header stamp.*--time log"):
+    with pytest.raises(TrajectoryError, match="zero header stamp.*time='log'") as err:
         read(path, time="header")
+    assert err.value.spelled({"time": "--time"}).endswith("(use --time log)")  # as the CLI prints it
     # both present: header by default, log time on request
     messages = [(T0 + k * 10**7, T0 + 3 * k * 10**7, joint_state(T0 + k * 10**7, JOINTS, q[k])) for k in range(100)]
     path = write_bag(tmp_path / "both.mcap", messages)

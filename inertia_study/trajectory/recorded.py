@@ -85,7 +85,7 @@ def choose_time(recording: Recording, mode: str) -> tuple[list[np.ndarray], str 
     if mode == "header" and zero_headers:
         raise TrajectoryError(
             f"{recording.source}: {zero_headers} of {len(headers)} messages on {recording.topic} have a zero "
-            "header stamp (use --time log)"
+            "header stamp (use {time=log})", parameters=("time",)
         )
     if mode == "log" and not logs.any():
         raise TrajectoryError(f"{recording.source}: the log times are zero everywhere (use {{time=header}})",
