@@ -236,3 +236,18 @@ def test_report_section(tmp_path):
     assert (np.array(summary["diagonal"]["max"]) <= workspace + 1e-12 * np.abs(workspace)).all()  # r_2 < 0: h_a22 < 0
     text = (out / "report.md").read_text()
     assert "## Bounds over the workspace" in text and "| axis | trajectory min | trajectory max | workspace min" in text
+
+
+def test_bounds_with_a_payload_are_those_of_the_robot_carrying_it():
+    from inertia_study.analysis.bounds import workspace_bounds
+    from inertia_study.io.readers.robots import load_robot
+    from inertia_study.model.payload import parse_payload, with_payload
+
+    result = run("bounds", "--json", "--samples", "1024", "--starts", "0", "--frame", "motor", "--payload", "15@0,0,0.1")
+    assert result.exit_code == 0, result.output
+    got = json.loads(result.stdout)
+    robot = with_payload(load_robot("rl15"), parse_payload("15@0,0,0.1"))
+    expected = workspace_bounds(robot, samples=1024, starts=0, seed=0).referred(robot.drives, "motor").inertia
+    np.testing.assert_allclose(got["max"], expected.max, rtol=1e-12)
+    empty = json.loads(run("bounds", "--json", "--samples", "1024", "--starts", "0", "--frame", "motor").stdout)
+    assert got["max"][1][1] > empty["max"][1][1]  # 15 kg at the tool raises axis 2's largest inertia

@@ -10,6 +10,8 @@ import typer
 
 from inertia_study.cli import app, user_errors
 from inertia_study.cli.analyze import check_choice
+from inertia_study.cli.load_options import PayloadFrame, PayloadOption, payload_robot
+from inertia_study.cli.trajectory_options import Base
 from inertia_study.io.resources import DEFAULT_ROBOT
 
 if TYPE_CHECKING:  # for annotations only: the modules load when a command runs, not for --help
@@ -31,6 +33,9 @@ def bounds(
     seed: Annotated[int, typer.Option(help="Seed of the scrambled Sobol sequence.")] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")] = False,
     output: Annotated[Path | None, typer.Option("--output", "-o", help="Write the tables (or JSON) to this file.")] = None,
+    base: Base = "auto",
+    payload: PayloadOption = None,
+    payload_frame: PayloadFrame = None,
 ) -> None:
     """Min, max and max |h| of every inertia-matrix element over the joint limits, and where each is reached.
 
@@ -45,9 +50,7 @@ def bounds(
     check_choice(frame, FRAMES, "--frame")
     if output is not None:
         check_output(output, force=True)
-    robot = load_robot(robot_spec, drives=drives)
-    # --payload (issue 10 part 3): robot = with_payload(robot, payload, frame=payload_frame) here;
-    # the bounds are those of whatever robot is passed.
+    robot, _ = payload_robot(load_robot(robot_spec, drives=drives, base=base), payload, payload_frame)
     from inertia_study.analysis.bounds import DEFAULT_SAMPLES, DEFAULT_STARTS
 
     samples = DEFAULT_SAMPLES if samples is None else samples
