@@ -88,7 +88,68 @@ def chunk_bounds(t: np.ndarray, t0: float, max_samples: int) -> list[tuple[int, 
     return bounds
 
 
-class McapRecording:
+class _RecordingFile:
+    """An MCAP recording under its partial name: opened, started, finished, committed or aborted.
+
+    Both recording layouts write their file this way; they differ in their topics and messages.
+    """
+
+    path: Path
+    topics: Sequence
+
+    def _open(self, path: Path, *, level: int, schema: tuple[str, str], metadata: dict[str, str],
+              attachments: Sequence[tuple[str, str, bytes]]) -> list[int]:
+        """Create the partial file and start it: ``schema`` (name, ros2msg text), one channel per topic."""
+        self.path = Path(path)
+        self._output = AtomicOutput(self.path)
+        try:
+            self._writer = BulkMcapWriter(self._output.stream, level=level)
+        except BaseException:
+            self._output.abort()
+            raise
+        try:
+            return self._start(schema, metadata, attachments)
+        except OSError as err:
+            self.abort()
+            raise write_error(self.path, err) from err
+        except BaseException:
+            self.abort()
+            raise
+
+    def _start(self, schema: tuple[str, str], metadata: dict[str, str],
+               attachments: Sequence[tuple[str, str, bytes]]) -> list[int]:
+        writer = self._writer
+        writer.start(profile=PROFILE, library=f"inertia-study {__version__}")
+        schema_id = writer.register_schema(schema[0], "ros2msg", schema[1].encode())
+        channels = [writer.register_channel(topic.topic, "cdr", schema_id, topic.channel_metadata()) for topic in self.topics]
+        writer.add_metadata(METADATA_NAME, {str(k): str(v) for k, v in metadata.items()})
+        for name, media_type, data in attachments:
+            writer.add_attachment(name, media_type, data)
+        return channels
+
+    def _write_last(self) -> None:
+        """What is still buffered when the trajectory ends (nothing by default)."""
+
+    def finish(self) -> None:
+        """Write what is left, the summary and the footer (the file keeps its partial name until :meth:`commit`)."""
+        try:
+            self._write_last()
+            self._writer.finish()
+        except OSError as err:
+            raise write_error(self.path, err) from err
+        self._output.flush()
+
+    def commit(self) -> None:
+        """Give the finished file its final name."""
+        self._output.commit()
+
+    def abort(self) -> None:
+        """Stop and remove the partial file."""
+        self._writer.close()
+        self._output.abort()
+
+
+class McapRecording(_RecordingFile):
     """A study sink writing the MCAP file chunk by chunk (call it with ``(samples, H)``).
 
     Args:
@@ -105,7 +166,6 @@ class McapRecording:
     def __init__(self, path: Path, robot: Robot, trajectory: Trajectory, *, metadata: dict[str, str],
                  attachments: Sequence[tuple[str, str, bytes]] = (), chunk_size: int = 16384,
                  level: int = ZSTD_LEVEL, time_origin_ns: int = 0) -> None:
-        self.path = Path(path)
         self.robot = robot
         self.trajectory = trajectory
         self.topics = recording_topics(robot)
@@ -113,23 +173,11 @@ class McapRecording:
         self.time_offset = max(0.0, -(float(trajectory.t[0]) + self.time_origin_ns / NS))
         self._flat = flat_elements(robot)
         self._last_ns = -1
-        self._output = AtomicOutput(self.path)
-        try:
-            self._writer = BulkMcapWriter(self._output.stream, level=level)
-        except BaseException:
-            self._output.abort()
-            raise
-        try:
-            self._channels = self._start({**metadata, **time_metadata(self.time_origin_ns, self.time_offset),
-                                          "recording_layout": "lossless", "full_rate_topics": json.dumps(
-                                              [topic.topic for topic in self.topics]), "decimated_topics": "[]"},
-                                         attachments)
-        except OSError as err:
-            self.abort()
-            raise write_error(self.path, err) from err
-        except BaseException:
-            self.abort()
-            raise
+        layout = {"recording_layout": "lossless", "full_rate_topics": json.dumps([topic.topic for topic in self.topics]),
+                  "decimated_topics": "[]"}
+        self._channels = self._open(path, level=level, schema=(JOINT_STATE, JOINT_STATE_DEFINITION),
+                                    metadata={**metadata, **time_metadata(self.time_origin_ns, self.time_offset), **layout},
+                                    attachments=attachments)
         self._records = sample_records([topic.unnamed for topic in self.topics], self._channels)
         self._named = sample_records([topic.named for topic in self.topics], self._channels)
         capacity = min(chunk_size, trajectory.samples)
@@ -137,16 +185,6 @@ class McapRecording:
         self._futures: list[list] = [[], []]
         self._turn = 0
         self._max_samples = max(1, CHUNK_BYTES // self._records.size)
-
-    def _start(self, metadata: dict[str, str], attachments: Sequence[tuple[str, str, bytes]]) -> list[int]:
-        writer = self._writer
-        writer.start(profile=PROFILE, library=f"inertia-study {__version__}")
-        schema = writer.register_schema(JOINT_STATE, "ros2msg", JOINT_STATE_DEFINITION.encode())
-        channels = [writer.register_channel(topic.topic, "cdr", schema, topic.channel_metadata()) for topic in self.topics]
-        writer.add_metadata(METADATA_NAME, {str(k): str(v) for k, v in metadata.items()})
-        for name, media_type, data in attachments:
-            writer.add_attachment(name, media_type, data)
-        return channels
 
     def values(self, samples: slice, H: np.ndarray) -> list[dict[str, np.ndarray]]:
         """The values of every topic for a chunk, in topic order: ``{field: (k, m)}``."""
@@ -209,25 +247,8 @@ class McapRecording:
         parts = [first.view(np.uint8), rows[1:].view(np.uint8)]
         return self._writer.add_chunk(parts, ns, offsets)
 
-    def finish(self) -> None:
-        """Write the summary and footer (the file keeps its partial name until :meth:`commit`)."""
-        try:
-            self._writer.finish()
-        except OSError as err:
-            raise write_error(self.path, err) from err
-        self._output.flush()
 
-    def commit(self) -> None:
-        """Give the finished file its final name."""
-        self._output.commit()
-
-    def abort(self) -> None:
-        """Stop and remove the partial file."""
-        self._writer.close()
-        self._output.abort()
-
-
-class DisplayMcapRecording:
+class DisplayMcapRecording(_RecordingFile):
     """A study sink writing the ``display`` layout (call it with ``(samples, H)``).
 
     ``/inertia/link`` at every sample (float64: lossless for every frame, each being
@@ -256,7 +277,6 @@ class DisplayMcapRecording:
                  level: int = DISPLAY_ZSTD_LEVEL, time_origin_ns: int = 0) -> None:
         from inertia_study.io.writers.recording_topics import display_topics
 
-        self.path = Path(path)
         self.robot = robot
         self.trajectory = trajectory
         self.series = series
@@ -267,21 +287,11 @@ class DisplayMcapRecording:
         self.time_offset = max(0.0, -(float(trajectory.t[0]) + self.time_origin_ns / NS))
         self._last_ns = -1
         self._points_written = 0
-        self._output = AtomicOutput(self.path)
-        try:
-            self._writer = BulkMcapWriter(self._output.stream, level=level)
-        except BaseException:
-            self._output.abort()
-            raise
+        from inertia_study.io.codecs.multiarray_cdr import FLOAT64_MULTIARRAY, FLOAT64_MULTIARRAY_DEFINITION
+
         layout = {**time_metadata(self.time_origin_ns, self.time_offset), **self.layout_metadata()}
-        try:
-            channels = self._start({**metadata, **layout}, attachments)
-        except OSError as err:
-            self.abort()
-            raise write_error(self.path, err) from err
-        except BaseException:
-            self.abort()
-            raise
+        channels = self._open(path, level=level, schema=(FLOAT64_MULTIARRAY, FLOAT64_MULTIARRAY_DEFINITION),
+                              metadata={**metadata, **layout}, attachments=attachments)
         self._full_channels, self._shown_channels = channels[: len(self.full)], channels[len(self.full):]
         self._full_records = sample_records([topic.layout for topic in self.full], self._full_channels)
         self._shown_records = sample_records([topic.layout for topic in self.shown], self._shown_channels)
@@ -307,18 +317,6 @@ class DisplayMcapRecording:
                         "record with --lossless for every topic at every sample"),
             "frame_scale": json.dumps({frame: self.robot.drives.scale(frame).tolist() for frame in FRAMES}),
         }
-
-    def _start(self, metadata: dict[str, str], attachments: Sequence[tuple[str, str, bytes]]) -> list[int]:
-        from inertia_study.io.codecs.multiarray_cdr import FLOAT64_MULTIARRAY, FLOAT64_MULTIARRAY_DEFINITION
-
-        writer = self._writer
-        writer.start(profile=PROFILE, library=f"inertia-study {__version__}")
-        schema = writer.register_schema(FLOAT64_MULTIARRAY, "ros2msg", FLOAT64_MULTIARRAY_DEFINITION.encode())
-        channels = [writer.register_channel(topic.topic, "cdr", schema, topic.channel_metadata()) for topic in self.topics]
-        writer.add_metadata(METADATA_NAME, {str(k): str(v) for k, v in metadata.items()})
-        for name, media_type, data in attachments:
-            writer.add_attachment(name, media_type, data)
-        return channels
 
     def shown_values(self, points) -> list[np.ndarray]:
         """The envelope values of every decimated topic, in topic order ``(p, m)``."""
@@ -399,20 +397,6 @@ class DisplayMcapRecording:
         parts = [part.view(np.uint8) for part in (rows, shown) if len(part)]
         return self._writer.add_chunk(parts, times, offsets)
 
-    def finish(self) -> None:
-        """Write the last bucket, the summary and the footer (the file keeps its partial name until :meth:`commit`)."""
-        try:
-            self._write(slice(self.trajectory.samples, self.trajectory.samples), None, self.series.finish())
-            self._writer.finish()
-        except OSError as err:
-            raise write_error(self.path, err) from err
-        self._output.flush()
-
-    def commit(self) -> None:
-        """Give the finished file its final name."""
-        self._output.commit()
-
-    def abort(self) -> None:
-        """Stop and remove the partial file."""
-        self._writer.close()
-        self._output.abort()
+    def _write_last(self) -> None:
+        """The last bucket of the envelopes."""
+        self._write(slice(self.trajectory.samples, self.trajectory.samples), None, self.series.finish())
