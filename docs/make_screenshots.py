@@ -18,15 +18,18 @@ from pathlib import Path
 import numpy as np
 
 from inertia_study.analysis.statistics import study_inertia
+from inertia_study.analysis.torques import TorqueSink
 from inertia_study.io.readers.robots import load_robot
 from inertia_study.io.readers.trajectories import load_trajectory
 from inertia_study.io.resources import DEFAULT_TRAJECTORY
-from inertia_study.io.writers.recording_rrd import APPLICATION_ID, TAB_NAMES, RrdRecording
+from inertia_study.io.writers.recording_rrd import APPLICATION_ID, TAB_NAMES, TORQUE_TAB_NAMES, RrdRecording
+from inertia_study.io.writers.recording_series import RecordedSeries
 from inertia_study.trajectory.trajectory import Trajectory
 
 DOCS = Path(__file__).resolve().parent
 WINDOW = "1600x1000"
 WIDTH = 1600  # [px] of the PNG kept in docs/
+TABS = (*TAB_NAMES, *TORQUE_TAB_NAMES)
 
 
 def ur5_motion(robot) -> Trajectory:
@@ -40,12 +43,14 @@ def ur5_motion(robot) -> Trajectory:
 
 
 def record(folder: Path, robot, motion, frame: str) -> tuple[Path, list[Path]]:
-    """The .rrd and one blueprint file per tab."""
+    """The .rrd (the display layout, with torques, as ``analyze --rrd`` writes it) and one blueprint file per tab."""
     path = folder / f"{robot.name}.rrd"
-    sink = RrdRecording(path, robot, motion, frames=(frame,), properties={"source": "docs/make_screenshots.py"})
-    study_inertia(robot, motion, sinks=[sink])
+    series = RecordedSeries(robot, motion, torques=True)
+    sink = RrdRecording(path, robot, motion, frames=(frame,), properties={"source": "docs/make_screenshots.py"},
+                        series=series, lossless=False)
+    study_inertia(robot, motion, sinks=[TorqueSink(robot, motion, consumers=[series.add_torques]), sink])
     tabs = []
-    for index, name in enumerate(TAB_NAMES):
+    for index, name in enumerate(TABS):
         tabs.append(folder / f"{robot.name}-{name.lower()}.rbl")
         sink.blueprint(active_tab=index).save(APPLICATION_ID, tabs[-1])
     sink.finish()
@@ -66,17 +71,17 @@ def screenshot(recording: Path, blueprint: Path, png: Path) -> None:
 
 def main(only: list[str]) -> None:
     """Every tab of the RL15 demo and the UR5's Robot tab (or only the tabs named)."""
-    wanted = [name for name in TAB_NAMES if not only or name.lower() in only]
+    wanted = [name for name in TABS if not only or name.lower() in only]
     with tempfile.TemporaryDirectory() as folder:
         rl15 = load_robot("rl15")
         path, tabs = record(Path(folder), rl15, load_trajectory(DEFAULT_TRAJECTORY, rl15), "motor")
-        for tab, name in zip(tabs, TAB_NAMES, strict=True):
+        for tab, name in zip(tabs, TABS, strict=True):
             if name in wanted:
                 screenshot(path, tab, DOCS / f"dashboard-{name.lower()}.png")
         if "Robot" in wanted:
             ur5 = load_robot("ur5")
             path, tabs = record(Path(folder), ur5, ur5_motion(ur5), "motor")
-            screenshot(path, tabs[TAB_NAMES.index("Robot")], DOCS / "dashboard-robot-ur5.png")
+            screenshot(path, tabs[TABS.index("Robot")], DOCS / "dashboard-robot-ur5.png")
 
 
 if __name__ == "__main__":

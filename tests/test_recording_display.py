@@ -173,7 +173,7 @@ def test_analyze_records_display_by_default_lossless_on_request(tmp_path):
         names = {schema.name for schema in make_reader(handle).get_summary().schemas.values()}
     assert names == {"sensor_msgs/msg/JointState"}
     layout = json.loads(layout_path(out).read_text())
-    assert layout == json.loads(json.dumps(foxglove_layout(layout_robot())))
+    assert layout == json.loads(json.dumps(foxglove_layout(layout_robot(), torques=True)))  # analyze records torques
     paths = {p["value"].split(".")[0] for c in layout["configById"].values() for p in c.get("paths", [])}
     assert paths <= {channel.topic for channel in summary.channels.values()}
 

@@ -224,7 +224,7 @@ def test_metadata_and_attachments_round_trip(tmp_path):
     drives = ROOT / "robots" / "ur5-drives.yaml"
     assert attachments["ur5_robot.urdf"] == ("application/xml", robot.source.read_bytes())
     assert attachments["ur5-drives.yaml"] == ("application/yaml", drives.read_bytes())
-    assert json.loads(layout_path(out).read_text()) == foxglove_layout(robot)
+    assert json.loads(layout_path(out).read_text()) == foxglove_layout(robot, torques=True)  # analyze records torques
 
 
 def test_a_motion_program_is_attached(tmp_path):

@@ -153,6 +153,10 @@ class TorqueSink:
         self.accumulator = TorqueAccumulator(self.model)
         self.consumers = tuple(consumers)
 
+    def subscribe(self, consumer: ChunkConsumer) -> None:
+        """Also hand each chunk's torques to ``consumer`` (``consumer(samples, chunk)``; the arrays are reused)."""
+        self.consumers = (*self.consumers, consumer)
+
     def __call__(self, samples: slice, H: np.ndarray) -> None:
         """Take the chunk of H ``(k, n, n)`` of ``samples``."""
         chunk = self.model.compute(samples, H, self.trajectory)

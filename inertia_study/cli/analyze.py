@@ -147,7 +147,8 @@ def analyze(
         else:
             link_stats = record_study(robot, trajectory, trajectory_file, drives, frame=frame, method=method, mcap=mcap,
                                       rrd=rrd, force=force, command=command_line(ctx), sinks=sinks,
-                                      layout="lossless" if lossless else "display")
+                                      layout="lossless" if lossless else "display", torques=torque_sink,
+                                      payload=payload_summary(carried, payload_frame, robot))
     if recording is not None:
         from inertia_study.io.writers.foxglove_layout import layout_path
 
@@ -253,8 +254,11 @@ def command_line(ctx: typer.Context) -> str:
 
 def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: str, method: str,
                  mcap: Path | None, rrd: Path | None, force: bool, command: str, sinks=(),
-                 layout: str = "display") -> ElementStats:
+                 layout: str = "display", torques=None, payload: dict | None = None) -> ElementStats:
     """The study with its recordings written by the study's sinks (and ``sinks``, called first).
+
+    ``torques``: the :class:`~inertia_study.analysis.torques.TorqueSink` among ``sinks``,
+    whose series are recorded too; ``payload``: the payload carried, for the metadata.
 
     MCAP times start at the trajectory's own time base (a recording's first stamp), else at
     the start of this run (``created_utc`` in the metadata, whole seconds).
@@ -270,7 +274,8 @@ def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: s
 
     check_recordings(mcap=mcap, rrd=rrd, inputs=[path, drives, robot.source], force=force)
     metadata = run_metadata(robot, trajectory, trajectory_path=path, frame=frame, method=method,
-                            frame_meanings=FRAME_MEANING, command_line=command)
+                            frame_meanings=FRAME_MEANING, command_line=command, payload=payload,
+                            loads=None if torques is None else torques.model)
     origin = trajectory.start_time_ns
     if origin is None:
         from datetime import datetime
@@ -278,7 +283,7 @@ def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: s
         origin = int(datetime.fromisoformat(metadata["created_utc"]).timestamp()) * 1_000_000_000
     with open_recordings(robot, trajectory, mcap=mcap, rrd=rrd, frame=frame, metadata=metadata,
                          attachments=recording_attachments(robot, path), layout=layout,
-                         time_origin_ns=origin) as writers:
+                         time_origin_ns=origin, torques=torques) as writers:
         return study_inertia(robot, trajectory, method=method, sinks=[*sinks, *writers])
 
 

@@ -31,3 +31,14 @@ def element_units(robot: Robot, frame: str) -> list[list[str]]:
             row.append(_UNIT[(pi, pj)])
         rows.append(row)
     return rows
+
+
+def torque_units(robot: Robot, side: str) -> list[str]:
+    """Unit of each axis' torque on the ``link`` or ``motor`` side (a motor is rotary where drive data is given)."""
+    return ["N" if kind == "prismatic" and not (side == "motor" and known) else "N m"
+            for kind, known in zip(robot.joint_types, robot.drives.known, strict=True)]
+
+
+def motor_speed_units(robot: Robot) -> list[str]:
+    """Unit of each axis' motor speed (the joint's where no drive data is given)."""
+    return ["m/s" if unit == "N" else "rad/s" for unit in torque_units(robot, "motor")]

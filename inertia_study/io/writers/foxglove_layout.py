@@ -1,7 +1,9 @@
 """A Foxglove layout for the MCAP recording: import it and the dashboard is there.
 
 Tabs Overview (effective inertia per axis in a grid, each panel with its own y axis; the
-couplings), Joints (q, qd, qdd), and one tab per frame with one Plot panel per matrix row in
+couplings), Joints (q, qd, qdd), with torques Drives (the motor torque of each axis, its
+limits in the panel's title; motor speeds and powers) and Torque parts (each axis' link
+torque with its parts), and one tab per frame with one Plot panel per matrix row in
 a grid of :data:`GRID_COLUMNS` columns. Plot paths index the ``data`` arrays of the display
 layout (``/inertia/motor.data[3]``) or the JointState ``position`` arrays of the lossless one
 (``/inertia/motor.position[3]``); each series is labelled with its name and unit, each
@@ -24,6 +26,9 @@ from inertia_study.io.writers.recording_topics import (
     TOPIC_JOINT_ACCELERATIONS,
     TOPIC_JOINT_STATES,
     TOPIC_JOINTS,
+    TOPIC_MOTOR_POWER,
+    TOPIC_MOTOR_SPEED,
+    TOPIC_TORQUE,
     display_topics,
     recording_topics,
 )
@@ -91,15 +96,18 @@ def common_unit(units: list[str]) -> str:
     return " or ".join(sorted(set(units), key=units.index))
 
 
-def foxglove_layout(robot: Robot, *, lossless: bool = False) -> dict:
-    """The layout document for a recording of ``robot`` (``lossless``: the JointState layout; else ``display``)."""
+def foxglove_layout(robot: Robot, *, lossless: bool = False, torques: bool = False) -> dict:
+    """The layout document for a recording of ``robot`` (``lossless``: the JointState layout; else ``display``).
+
+    ``torques``: the recording has the torque series (the Drives and Torque parts tabs).
+    """
     if lossless:
-        units = {topic.topic: topic.units for topic in recording_topics(robot)}
+        units = {topic.topic: topic.units for topic in recording_topics(robot, torques=torques)}
         joint_paths = {"q": (TOPIC_JOINT_STATES, "position"), "qd": (TOPIC_JOINT_STATES, "velocity"),
                        "qdd": (TOPIC_JOINT_ACCELERATIONS, "position")}
         field = "position"
     else:
-        units = {topic.topic: {"data": topic.units} for topic in display_topics(robot)}
+        units = {topic.topic: {"data": topic.units} for topic in display_topics(robot, torques=torques)}
         joint_paths = {name: (TOPIC_JOINTS.format(name=name), "data") for name in ("q", "qd", "qdd")}
         field = "data"
     configs: dict[str, dict] = {}
@@ -125,11 +133,44 @@ def foxglove_layout(robot: Robot, *, lossless: bool = False) -> dict:
     for name, (topic, array) in joint_paths.items():
         joint_panels.append(panel(name, name, by_axis(topic, array), common_unit(units[topic][array])))
     tabs = [{"title": "Overview", "layout": overview}, {"title": "Joints", "layout": stack(joint_panels)}]
+    if torques:
+        tabs += drive_tabs(robot, units, by_axis, panel, field)
     for frame in FRAMES:
         tabs.append({"title": f"Matrix {frame}", "layout": grid(matrix_rows(robot, frame, units, panel, field))})
     configs["Tab!inertia"] = {"activeTabIdx": 0, "tabs": tabs}
     return {"configById": configs, "globalVariables": {}, "userNodes": {}, "playbackConfig": {"speed": 1},
             "layout": "Tab!inertia"}
+
+
+def limits_title(robot: Robot, k: int) -> str:
+    """The limits of axis ``k``'s motor for a panel title (``max 12 N m, rated 4 N m``, or ``no limits given``)."""
+    drives = robot.drives
+    found = [f"{label} {value:.4g} N m" for label, value in (("max", drives.max_torque[k]), ("rated", drives.rated_torque[k]))
+             if value == value]
+    return ", ".join(found) or "no limits given"
+
+
+def drive_tabs(robot: Robot, units: dict, by_axis, panel, field: str) -> list[dict]:
+    """Tabs Drives (motor torque per axis with its limits; motor speed and power) and Torque parts."""
+    from inertia_study.dynamics.torque import PARTS
+
+    joints = list(robot.joint_names)
+    motor = TOPIC_TORQUE.format(name="motor")
+    torque_panels = [panel(f"motor-torque-{k + 1}", f"Motor torque, axis {k + 1} ({joints[k]}; {limits_title(robot, k)})",
+                           by_axis(motor, field, [k]), units[motor][field][k]) for k in range(robot.n)]
+    speed = panel("motor-speed", "Motor speed", by_axis(TOPIC_MOTOR_SPEED, field),
+                  common_unit(units[TOPIC_MOTOR_SPEED][field]))
+    power = panel("motor-power", "Motor power tau_m w_m", by_axis(TOPIC_MOTOR_POWER, field), "W")
+    drives = {"first": grid(torque_panels), "second": stack([speed, power], "row"), "direction": "column",
+              "splitPercentage": 70}
+    names = ["link", *PARTS]
+    parts = []
+    for k in range(robot.n):
+        series = [(f"{TOPIC_TORQUE.format(name=name)}.{field}[{k}]", "total" if name == "link" else name,
+                   COLORS[number % len(COLORS)]) for number, name in enumerate(names)]
+        parts.append(panel(f"torque-parts-{k + 1}", f"Joint torque and its parts, axis {k + 1} ({joints[k]}), link side",
+                           series, units[TOPIC_TORQUE.format(name="link")][field][k]))
+    return [{"title": "Drives", "layout": drives}, {"title": "Torque parts", "layout": grid(parts)}]
 
 
 def matrix_rows(robot: Robot, frame: str, units: dict, panel, field: str = "position") -> list[str]:
@@ -153,11 +194,12 @@ def matrix_rows(robot: Robot, frame: str, units: dict, panel, field: str = "posi
 class LayoutFile:
     """The layout of ``robot`` written to a partial file; :meth:`commit` names it ``path``."""
 
-    def __init__(self, path: Path, robot: Robot, *, lossless: bool = False) -> None:
+    def __init__(self, path: Path, robot: Robot, *, lossless: bool = False, torques: bool = False) -> None:
         self.path = Path(path)
         self._output = AtomicOutput(self.path)
         try:
-            self._output.stream.write(json.dumps(foxglove_layout(robot, lossless=lossless), indent=1).encode())
+            document = foxglove_layout(robot, lossless=lossless, torques=torques)
+            self._output.stream.write(json.dumps(document, indent=1).encode())
             self._output.stream.flush()
         except OSError as err:
             self._output.abort()

@@ -160,15 +160,18 @@ class McapRecording(_RecordingFile):
         attachments: ``(name, media_type, bytes)`` to attach.
         chunk_size: the largest chunk the study passes.
         level: zstd level.
+        series: the torques of each chunk (a :class:`~inertia_study.io.writers.recording_series.RecordedSeries`
+            given them), recorded at every sample too; ``None``: no torques.
 
     """
 
     def __init__(self, path: Path, robot: Robot, trajectory: Trajectory, *, metadata: dict[str, str],
                  attachments: Sequence[tuple[str, str, bytes]] = (), chunk_size: int = 16384,
-                 level: int = ZSTD_LEVEL, time_origin_ns: int = 0) -> None:
+                 level: int = ZSTD_LEVEL, time_origin_ns: int = 0, series=None) -> None:
         self.robot = robot
         self.trajectory = trajectory
-        self.topics = recording_topics(robot)
+        self.series = series if series is not None and series.torques else None
+        self.topics = recording_topics(robot, torques=self.series is not None)
         self.time_origin_ns = int(time_origin_ns)
         self.time_offset = max(0.0, -(float(trajectory.t[0]) + self.time_origin_ns / NS))
         self._flat = flat_elements(robot)
@@ -197,6 +200,10 @@ class McapRecording(_RecordingFile):
         index, scale = self._flat["effective"]
         out.append({"position": flat[:, index] * scale})
         out.append({"position": coupling(H)})
+        if self.series is not None:
+            from inertia_study.io.writers.recording_series import TORQUE_SERIES
+
+            out += [{"position": self.series.torque_values(samples, name)} for name in TORQUE_SERIES]
         return out
 
     def __call__(self, samples: slice, H: np.ndarray) -> None:
@@ -280,7 +287,7 @@ class DisplayMcapRecording(_RecordingFile):
         self.robot = robot
         self.trajectory = trajectory
         self.series = series
-        self.topics = display_topics(robot)
+        self.topics = display_topics(robot, torques=series.torques)
         self.full = [topic for topic in self.topics if topic.full_rate]
         self.shown = [topic for topic in self.topics if not topic.full_rate]
         self.time_origin_ns = int(time_origin_ns)
@@ -327,6 +334,12 @@ class DisplayMcapRecording(_RecordingFile):
             by_topic[TOPIC_JOINTS.format(name=name)] = getattr(points, name)
         by_topic[TOPIC_EFFECTIVE_INERTIA] = series.effective(points)
         by_topic[TOPIC_COUPLING] = points.coupling
+        if series.torques:
+            from inertia_study.io.writers.recording_series import TORQUE_SERIES
+            from inertia_study.io.writers.recording_topics import torque_series
+
+            for name, (_, topic, _, _) in zip(TORQUE_SERIES, torque_series(self.robot), strict=True):
+                by_topic[topic] = series.torque(points, name)
         return [by_topic[topic.topic] for topic in self.shown]
 
     def __call__(self, samples: slice, H: np.ndarray) -> None:

@@ -13,6 +13,14 @@ one chunk, whatever the trajectory length), on the duration timeline :data:`TIME
 * ``/coupling_matrix``: ``|k_ij|`` as a tensor on the fixed range 0..1; ``/colour_scale/...``:
   the heatmaps' colour-scale bars.
 * ``/robot``: the robot in 3D (:mod:`inertia_study.io.writers.rerun_robot`).
+* with torques (the Drives and Torques tabs): ``/drives/torque/axis_<i>`` the motor torque
+  and ``/drives/limits/axis_<i>`` the motor's max and rated torque (where given, +-);
+  ``/drives/speed`` and ``/drives/power`` per axis; ``/drives/operating/axis_<i>`` the
+  torque-speed operating points (whole samples,
+  :meth:`~inertia_study.io.writers.recording_series.RecordedSeries.operating_points`) in
+  per-unit of the motor's limits, against the limit box: ``points`` all of them, ``now`` the
+  one at the time cursor; ``/torques/axis_<i>`` the link-side
+  joint torque with its parts.
 
 The scalar series hold every sample (``lossless``) or the min/max envelope points of
 :class:`~inertia_study.io.writers.recording_series.RecordedSeries` (the display layout, the
@@ -40,7 +48,7 @@ from inertia_study.analysis.elements import coupling, coupling_matrix, coupling_
 from inertia_study.io.writers.outputs import AtomicOutput, write_error
 from inertia_study.io.writers.recording_series import DISPLAY_RATE, RecordedSeries
 from inertia_study.io.writers.rerun_robot import ENTITY_ROBOT, eye_controls, robot_drawing
-from inertia_study.model.drives import Frame
+from inertia_study.model.drives import RPM, Frame
 from inertia_study.model.robot import Robot
 from inertia_study.model.units import element_units
 from inertia_study.stages import current, stage
@@ -54,6 +62,14 @@ ENTITY_EFFECTIVE_INERTIA = "/effective_inertia"
 ENTITY_MATRIX = "/matrix/{frame}"
 ENTITY_COUPLING = "/coupling"
 TAB_NAMES = ("Overview", "Matrix", "Joints", "Robot")
+TORQUE_TAB_NAMES = ("Drives", "Torques")  # after TAB_NAMES, when the recording has torques
+ENTITY_TORQUE = "/drives/torque/axis_{axis}"
+ENTITY_LIMITS = "/drives/limits/axis_{axis}"
+ENTITY_MOTOR_SPEED = "/drives/speed"
+ENTITY_MOTOR_POWER = "/drives/power"
+ENTITY_OPERATING = "/drives/operating/axis_{axis}"
+ENTITY_PARTS = "/torques/axis_{axis}"
+OPERATING_BOUND = 1.25  # the torque-speed plots show +-1.25 per unit of the limits
 ENTITY_COUPLING_LARGEST = "/largest_couplings/{pair}"
 ENTITY_COUPLING_MATRIX = "/coupling_matrix"
 ENTITY_COLOUR_SCALE = "/colour_scale/{name}"
@@ -150,6 +166,9 @@ class RrdRecording:
         self._coupling_points: list[tuple[np.ndarray, np.ndarray]] = []  # the envelope, for the largest at the end
         self._last_slot = -np.inf
         self._unflushed = 0
+        self.torques = self.series.torques
+        self._operating: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # whole samples, sent at the end
+        self._time_span = [np.inf, -np.inf]
         self._output = AtomicOutput(self.path)
         read_fd, write_fd = os.pipe()
         self._pump = _Pump(read_fd, self._output.stream)
@@ -190,6 +209,26 @@ class RrdRecording:
         rec.log(ENTITY_COLOUR_SCALE.format(name="coupling"), rr.Tensor(scale_bar(0.0, 1.0), value_range=[0.0, 1.0]),
                 static=True, strict=True)
         self.drawing.log_static(rec)
+        if self.torques:
+            self._log_torque_static()
+
+    def _log_torque_static(self) -> None:
+        import rerun as rr
+
+        from inertia_study.dynamics.torque import PARTS
+
+        rec, robot = self.rec, self.robot
+        joints = list(robot.joint_names)
+        for i in range(robot.n):
+            color = self.colors[i]
+            rec.log(ENTITY_TORQUE.format(axis=i + 1), rr.SeriesLines(names=[f"tau_m {joints[i]}"], colors=[color]),
+                    static=True, strict=True)
+            names = ["total", *PARTS]
+            rec.log(ENTITY_PARTS.format(axis=i + 1),
+                    rr.SeriesLines(names=names, colors=AXIS_COLORS[np.arange(len(names)) % len(AXIS_COLORS)]),
+                    static=True, strict=True)
+        for entity in (ENTITY_MOTOR_SPEED, ENTITY_MOTOR_POWER):
+            rec.log(entity, rr.SeriesLines(names=joints, colors=self.colors), static=True, strict=True)
 
     # -- per chunk ------------------------------------------------------------------------
 
@@ -200,6 +239,9 @@ class RrdRecording:
         self.series.points(samples, H)  # computed once for both writers ("envelopes")
         with stage("rrd encode"):
             self._send(samples, H)
+            if self.torques:
+                t, speed, torque = self.series.operating_points(samples)
+                self._operating.append((t.copy(), speed.copy(), torque.copy()))
         self._unflushed += samples.stop - samples.start
         if self._unflushed >= FLUSH_SAMPLES:
             with stage("rrd write"):
@@ -232,7 +274,28 @@ class RrdRecording:
         for frame, matrix in matrices.items():
             for i in range(n):
                 send(f"{ENTITY_MATRIX.format(frame=frame)}/row_{i + 1}", matrix[:, i, :], index)
+        if self.torques:
+            self._send_torques(index, lambda name: self.series.torque_values(samples, name), traj.t[samples])
         self._send_display(samples, matrices, H)
+
+    def _send_torques(self, index, values, t: np.ndarray) -> None:
+        """The torque series at the times of ``index``; ``values(name)`` gives each of ``TORQUE_SERIES`` ``(p, n)``."""
+        from inertia_study.dynamics.torque import PARTS
+
+        rec = self.rec
+
+        def send(entity: str, column: np.ndarray) -> None:
+            rec.send_columns(entity, indexes=[index], columns=[scalar_column(column)], strict=True)
+
+        motor = values("motor")
+        parts = np.stack([values(name) for name in ("link", *PARTS)], axis=2)  # (p, n, parts)
+        for i in range(self.robot.n):
+            send(ENTITY_TORQUE.format(axis=i + 1), motor[:, i])
+            send(ENTITY_PARTS.format(axis=i + 1), parts[:, i, :])
+        send(ENTITY_MOTOR_SPEED, values("motor_speed"))
+        send(ENTITY_MOTOR_POWER, values("power"))
+        self._time_span[0] = min(self._time_span[0], float(t[0]))
+        self._time_span[1] = max(self._time_span[1], float(t[-1]))
 
     def _send_points(self, points) -> None:
         """The envelope points: kept for the largest couplings; sent as every series unless lossless."""
@@ -260,6 +323,8 @@ class RrdRecording:
         for frame in self.frames:
             for i in range(n):
                 send(f"{ENTITY_MATRIX.format(frame=frame)}/row_{i + 1}", series.frame(points, frame, np.full(n, i), columns))
+        if self.torques:
+            self._send_torques(index, lambda name: series.torque(points, name), points.t)
 
     def _send_display(self, samples: slice, matrices: dict[str, np.ndarray] | None, H: np.ndarray) -> None:
         """The heatmaps (the matrix, and |k_ij|) and the robot's joints at the samples opening a new display slot.
@@ -309,6 +374,59 @@ class RrdRecording:
             self.rec.log(entity, rr.SeriesLines(names=[name], colors=[colors[k]]), static=True, strict=True)
             self.rec.send_columns(entity, indexes=[index], columns=[scalar_column(values[:, k])], strict=True)
 
+    def operating_scale(self) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        """Per axis: the speed and torque of 1 per unit, and what they are (the motor's limits, else the peaks seen)."""
+        drives = self.robot.drives
+        speeds = np.concatenate([w for _, w, _ in self._operating]) if self._operating else np.zeros((1, self.robot.n))
+        torques = np.concatenate([tau for _, _, tau in self._operating]) if self._operating else np.zeros((1, self.robot.n))
+        speed_ref, torque_ref, notes = np.ones(self.robot.n), np.ones(self.robot.n), []
+        for i in range(self.robot.n):
+            peak_w, peak_tau = float(np.abs(speeds[:, i]).max()), float(np.abs(torques[:, i]).max())
+            w_max, tau_max = float(drives.max_speed[i]), float(drives.max_torque[i])
+            speed_ref[i] = w_max if w_max == w_max else (peak_w or 1.0)
+            torque_ref[i] = tau_max if tau_max == tau_max else (peak_tau or 1.0)
+            notes.append(", ".join([f"w_max {w_max / RPM:.4g} rpm" if w_max == w_max else "no max speed: scaled to the peak",
+                                    f"T_max {tau_max:.4g} N m" if tau_max == tau_max else "no max torque: scaled to the peak"]))
+        return speed_ref, torque_ref, notes
+
+    def _send_drive_limits(self) -> None:
+        """The motors' torque limits as lines over the recording's time span, and the torque-speed plots."""
+        import rerun as rr
+
+        rec, drives, n = self.rec, self.robot.drives, self.robot.n
+        span = np.array(self._time_span if self._time_span[0] <= self._time_span[1] else [0.0, 0.0])
+        index = rr.TimeColumn(TIMELINE, duration=durations(span))
+        for i in range(n):
+            limits = [(name, value) for name, value in (("max", drives.max_torque[i]), ("rated", drives.rated_torque[i]))
+                      if value == value]
+            if not limits:
+                continue
+            names = [f"{sign}{name} torque" for name, _ in limits for sign in "+-"]
+            values = np.array([[sign * value for _, value in limits for sign in (1.0, -1.0)]] * 2)
+            entity = ENTITY_LIMITS.format(axis=i + 1)
+            colors = [[214, 39, 40] if label.endswith("max torque") else [127, 127, 127] for label in names]
+            rec.log(entity, rr.SeriesLines(names=names, colors=colors), static=True, strict=True)
+            rec.send_columns(entity, indexes=[index], columns=[scalar_column(values)], strict=True)
+        speed_ref, torque_ref, notes = self.operating_scale()
+        for i in range(n):
+            entity = ENTITY_OPERATING.format(axis=i + 1)
+            rated = drives.rated_torque[i] / torque_ref[i] if drives.rated_torque[i] == drives.rated_torque[i] else None
+            frame, labels = operating_frame(rated, notes[i])
+            rec.log(f"{entity}/limits", frame, static=True, strict=True)
+            rec.log(f"{entity}/labels", labels, static=True, strict=True)
+            if not self._operating:
+                continue
+            t = np.concatenate([t for t, _, _ in self._operating])
+            # y grows downwards in a 2D view: torque up is -y
+            xy = np.column_stack([np.concatenate([w[:, i] for _, w, _ in self._operating]) / speed_ref[i],
+                                  -np.concatenate([tau[:, i] for _, _, tau in self._operating]) / torque_ref[i]])
+            # every operating point at once, and the one at the time cursor larger
+            rec.log(f"{entity}/points", rr.Points2D(xy, colors=[self.colors[i]], radii=[-1.5]), static=True, strict=True)
+            rec.log(f"{entity}/now", rr.Points2D.from_fields(colors=[[255, 255, 255]], radii=[-5.0]), static=True, strict=True)
+            rec.send_columns(f"{entity}/now", indexes=[rr.TimeColumn(TIMELINE, duration=durations(t))],
+                             columns=rr.Points2D.columns(positions=xy), strict=True)
+        self._operating.clear()
+
     def pair_colors(self) -> np.ndarray:
         """Colour of each coupling (i, j): :data:`PAIR_COLORS` in pair order (distinct, unlike mixed axis colours)."""
         return PAIR_COLORS[np.arange(len(self._pair_names)) % len(PAIR_COLORS)]
@@ -316,10 +434,11 @@ class RrdRecording:
     # -- the end ---------------------------------------------------------------------------
 
     def blueprint(self, *, active_tab: int = 0):
-        """The dashboard: tabs Overview, Matrix, Joints, Robot."""
+        """The dashboard: tabs Overview, Matrix, Joints, Robot, and with torques Drives and Torques."""
         return dashboard(self.robot, self.frames, self.largest_couplings(), self._pair_names, self.pair_colors(),
                          hidden=self.drawing.hidden, active_tab=active_tab, small_axes=self.small_axes(),
-                         heat_range={frame: tuple(span) for frame, span in self._heat_range.items()})
+                         heat_range={frame: tuple(span) for frame, span in self._heat_range.items()},
+                         torques=self.torques)
 
     def small_axes(self) -> list[int]:
         """Axes whose largest effective inertia is below :data:`SMALL_AXIS` of the largest axis' (drawn in their own panel)."""
@@ -338,6 +457,8 @@ class RrdRecording:
         try:
             self._send_points(self.series.finish())
             self._send_largest()
+            if self.torques:
+                self._send_drive_limits()
             for frame, (lo, hi) in self._heat_range.items():
                 if lo <= hi:
                     self.rec.log(f"{ENTITY_MATRIX.format(frame=frame)}/heatmap", rr.Tensor.from_fields(value_range=[lo, hi]),
@@ -364,6 +485,27 @@ class RrdRecording:
         finally:
             self._pump.join(timeout=30)
             self._output.abort()
+
+
+def operating_frame(rated: float | None, note: str) -> tuple:
+    """The torque-speed plot's frame, per unit: the limit box (+-1), the rated torque (+-``rated``), the axes; and their labels.
+
+    y grows downwards in a 2D view, so a torque ``tau`` is drawn at ``y = -tau``.
+    """
+    import rerun as rr
+
+    b = OPERATING_BOUND
+    strips: list[list[list[float]]] = [[[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]], [[-b, 0], [b, 0]], [[0, -b], [0, b]]]
+    colors = [[214, 39, 40], [160, 160, 160], [160, 160, 160]]
+    spots = [[0.0, -1.0], [b, 0.0], [0.0, -b]]
+    labels = [f"limits: {note}", "w_m / w_max", "tau_m / T_max"]
+    if rated is not None:
+        strips += [[[-1, -rated], [1, -rated]], [[-1, rated], [1, rated]]]
+        colors += [[127, 127, 127]] * 2
+        spots.append([-1.0, -rated])
+        labels.append("rated torque")
+    return (rr.LineStrips2D(strips, colors=colors, radii=[-1.0]),
+            rr.Points2D(spots, labels=labels, radii=[-2.0], colors=[[200, 200, 200]], show_labels=True))
 
 
 def durations(t: np.ndarray) -> np.ndarray:
@@ -432,8 +574,12 @@ def _tensor_type():
 
 def dashboard(robot: Robot, frames: Sequence[str], largest: Sequence[str], pairs: Sequence[str], pair_colors: np.ndarray,
               *, hidden: Sequence[str] = (), active_tab: int = 0, small_axes: Sequence[int] = (),
-              heat_range: dict | None = None):
+              heat_range: dict | None = None, torques: bool = False):
     """The blueprint: tabs Overview, Matrix, Joints, Robot (:data:`TAB_NAMES`), ``active_tab`` shown.
+
+    With ``torques``, also :data:`TORQUE_TAB_NAMES`: Drives (each axis' motor torque with its
+    limits, its torque-speed operating points against the limit box, the one at the time cursor marked;
+    motor speeds and powers) and Torques (each axis' joint torque with its parts).
 
     The Overview draws the effective inertia of the ``small_axes`` (wrist axes, typically)
     in a panel of their own, so that each panel's y axis fits its axes, and the ``largest``
@@ -478,7 +624,34 @@ def dashboard(robot: Robot, frames: Sequence[str], largest: Sequence[str], pairs
         column_shares=[2, 1],
         name=TAB_NAMES[3],
     )
-    return rrb.Blueprint(rrb.Tabs(overview, matrix, joint_tab, robot_tab, active_tab=active_tab), collapse_panels=True)
+    tabs = [overview, matrix, joint_tab, robot_tab, *(drive_tabs(robot) if torques else [])]
+    return rrb.Blueprint(rrb.Tabs(*tabs, active_tab=active_tab), collapse_panels=True)
+
+
+def drive_tabs(robot: Robot) -> list:
+    """The Drives and Torques tabs (:data:`TORQUE_TAB_NAMES`)."""
+    import rerun.blueprint as rrb
+
+    from inertia_study.model.units import motor_speed_units, torque_units
+
+    n, joints = robot.n, list(robot.joint_names)
+    motor, link = torque_units(robot, "motor"), torque_units(robot, "link")
+    torque_views = [rrb.TimeSeriesView(origin="/drives", name=f"Motor torque, axis {i + 1} ({joints[i]}) [{motor[i]}]",
+                                       contents=[ENTITY_TORQUE.format(axis=i + 1), ENTITY_LIMITS.format(axis=i + 1)])
+                    for i in range(n)]
+    bounds = rrb.VisualBounds2D(x_range=[-OPERATING_BOUND, OPERATING_BOUND], y_range=[-OPERATING_BOUND, OPERATING_BOUND])
+    operating = [rrb.Spatial2DView(origin=ENTITY_OPERATING.format(axis=i + 1), name=f"Torque-speed, axis {i + 1} (per unit)",
+                                   visual_bounds=bounds) for i in range(n)]
+    speed_unit = " or ".join(sorted(set(motor_speed_units(robot))))
+    drives = rrb.Vertical(
+        rrb.Horizontal(rrb.Grid(*torque_views, grid_columns=2), rrb.Grid(*operating, grid_columns=2), column_shares=[3, 2]),
+        rrb.Horizontal(rrb.TimeSeriesView(origin=ENTITY_MOTOR_SPEED, name=f"Motor speed [{speed_unit}]"),
+                       rrb.TimeSeriesView(origin=ENTITY_MOTOR_POWER, name="Motor power tau_m w_m [W]")),
+        row_shares=[3, 1], name=TORQUE_TAB_NAMES[0])
+    parts = rrb.Grid(*[rrb.TimeSeriesView(origin=ENTITY_PARTS.format(axis=i + 1),
+                                          name=f"Joint torque and parts, axis {i + 1} ({joints[i]}), link side [{link[i]}]")
+                       for i in range(n)], grid_columns=2, name=TORQUE_TAB_NAMES[1])
+    return [drives, parts]
 
 
 def _visible(n: int, axes: list[int]):

@@ -11,6 +11,15 @@ Two layouts (docs/recordings.md):
   than a bucket. About 20x smaller than ``lossless`` for 1 kHz data.
 * ``lossless``: every series at every sample, float64.
 
+With torques (:meth:`RecordedSeries.add_torques`, fed by
+:class:`~inertia_study.analysis.torques.TorqueSink`), the series :data:`TORQUE_SERIES` (motor
+and link torque, its parts, motor speed and power) are recorded like the joints: envelopes
+in ``display``, every sample in ``lossless``. The torque-speed plot needs true pairs, not
+envelopes (the minimum torque and the minimum speed of a bucket need not be one sample), so
+:meth:`RecordedSeries.operating_points` keeps whole samples: one per
+``1 / OPERATING_RATE`` s, and in every chunk the samples where each axis' ``|tau_m|``,
+``|w_m|`` and ``|tau_m w_m|`` peak, so every peak of the drive check is among the points.
+
 :class:`RecordedSeries` computes the envelope points of a chunk once (the link-frame
 matrix, the couplings and the joints); the other frames and the effective inertia are those
 points times their constant scale, exactly the values the full-rate series would have at
@@ -26,6 +35,7 @@ import numpy as np
 
 from inertia_study.analysis.elements import coupling_pairs, frame_elements
 from inertia_study.analysis.envelope import Envelope
+from inertia_study.dynamics.torque import PARTS, TorqueChunk
 from inertia_study.model.drives import Frame
 from inertia_study.model.robot import Robot
 from inertia_study.stages import stage
@@ -34,6 +44,10 @@ from inertia_study.trajectory.trajectory import Trajectory
 LAYOUTS = ("display", "lossless")
 DISPLAY_BUCKET = 0.05  # [s] envelope buckets: 40 points per second of trajectory, whatever its rate
 DISPLAY_RATE = 10.0  # [Hz] the heatmaps and the 3D robot (shown at the time cursor only), at most
+OPERATING_RATE = 20.0  # [Hz] whole samples kept for the torque-speed plot (besides each chunk's peaks)
+# the torque series, each (k, n): motor torque [N m], link torque and its parts [N m or N],
+# motor speed [rad/s], motor power tau_m w_m [W]
+TORQUE_SERIES = ("motor", "link", *PARTS, "motor_speed", "power")
 
 
 def check_layout(layout: str) -> str:
@@ -54,6 +68,8 @@ class DisplayPoints:
         link: the link frame's unique elements (upper triangle, row by row) ``(p, n (n + 1) / 2)``.
         coupling: ``k_ij``, i < j, ``(p, n (n - 1) / 2)``.
         q, qd, qdd: the joints ``(p, n)``.
+        torques: :data:`TORQUE_SERIES` side by side ``(p, n * len(TORQUE_SERIES))``, or
+            ``None`` without torques (:meth:`RecordedSeries.torque` picks one).
 
     """
 
@@ -63,6 +79,7 @@ class DisplayPoints:
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
+    torques: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -73,11 +90,13 @@ class RecordedSeries:
 
     Call :meth:`points` with each study chunk (in order; a second call for the same chunk
     returns the same points), then :meth:`finish` once for the last open bucket. Each block
-    of series (H, the couplings, q, qd, qdd) has its own envelope on the same buckets, so
-    no chunk is copied into one wide array first.
+    of series (H, the couplings, q, qd, qdd, the torques) has its own envelope on the same
+    buckets, so no chunk is copied into one wide array first. With ``torques``,
+    :meth:`add_torques` must be given each chunk's torques before :meth:`points`.
     """
 
-    def __init__(self, robot: Robot, trajectory: Trajectory, *, bucket: float = DISPLAY_BUCKET) -> None:
+    def __init__(self, robot: Robot, trajectory: Trajectory, *, bucket: float = DISPLAY_BUCKET,
+                 torques: bool = False) -> None:
         n = robot.n
         self.robot = robot
         self.trajectory = trajectory
@@ -92,8 +111,59 @@ class RecordedSeries:
         self._envelopes = [Envelope(len(rows), bucket, t0, columns=self._unique),
                            Envelope(len(pairs), bucket, t0, pairs=pairs, roots=np.arange(n) * (n + 1)),
                            *(Envelope(n, bucket, t0) for _ in range(3))]
+        self.torques = torques
+        if torques:
+            self._envelopes.append(Envelope(n * len(TORQUE_SERIES), bucket, t0))
+        self._torque_buffer: np.ndarray | None = None
+        self._torques: tuple[int, np.ndarray] | None = None  # the chunk's start and its TORQUE_SERIES side by side
+        self._operating: tuple[int, np.ndarray] | None = None  # the chunk's start and its operating samples
+        self._operating_slot = -np.inf
         self._last: tuple[int, DisplayPoints] | None = None
         self.finished: DisplayPoints | None = None
+
+    def add_torques(self, samples: slice, chunk: TorqueChunk) -> None:
+        """Take the torques of the chunk ``samples`` (a consumer of :class:`~inertia_study.analysis.torques.TorqueSink`)."""
+        n, k = self.robot.n, len(chunk.link)
+        if self._torque_buffer is None or len(self._torque_buffer) < k:
+            self._torque_buffer = np.empty((k, n * len(TORQUE_SERIES)))
+        block = self._torque_buffer[:k]  # valid until the next chunk's torques
+        values = {"motor": chunk.motor, "link": chunk.link, **chunk.parts, "motor_speed": chunk.motor_speed}
+        for number, name in enumerate(TORQUE_SERIES[:-1]):
+            block[:, number * n:(number + 1) * n] = values[name]
+        np.multiply(chunk.motor, chunk.motor_speed, out=block[:, -n:])
+        self._torques = (samples.start, block)
+        t = self.trajectory.t[samples]
+        slot = np.floor((t - float(self.trajectory.t[0])) * OPERATING_RATE)
+        keep = np.r_[slot[0] > self._operating_slot, slot[1:] > slot[:-1]]
+        self._operating_slot = float(slot[-1])
+        for name in ("motor", "motor_speed", "power"):
+            keep[np.argmax(np.abs(self.torque_values(samples, name)), axis=0)] = True
+        self._operating = (samples.start, np.flatnonzero(keep))
+
+    def _torque_block(self, samples: slice) -> np.ndarray:
+        if self._torques is None or self._torques[0] != samples.start:
+            raise RuntimeError(f"the torques of samples {samples.start}.. were not given to the recorded series")
+        return self._torques[1]
+
+    def torque_values(self, samples: slice, name: str) -> np.ndarray:
+        """The series ``name`` of :data:`TORQUE_SERIES` at every sample of the chunk ``samples`` ``(k, n)``."""
+        number, n = TORQUE_SERIES.index(name), self.robot.n
+        return self._torque_block(samples)[:, number * n:(number + 1) * n]
+
+    def operating_points(self, samples: slice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Whole samples of the chunk for the torque-speed plot: times [s] ``(p,)``, ``w_m`` and ``tau_m`` ``(p, n)``."""
+        self._torque_block(samples)  # the chunk's torques were given
+        assert self._operating is not None
+        keep = self._operating[1]
+        return (self.trajectory.t[samples][keep], self.torque_values(samples, "motor_speed")[keep],
+                self.torque_values(samples, "motor")[keep])
+
+    def torque(self, points: DisplayPoints, name: str) -> np.ndarray:
+        """The series ``name`` of :data:`TORQUE_SERIES` at the envelope points ``(p, n)``."""
+        if points.torques is None:
+            raise RuntimeError("the recorded series has no torques")
+        number, n = TORQUE_SERIES.index(name), self.robot.n
+        return points.torques[:, number * n:(number + 1) * n]
 
     def points(self, samples: slice, H: np.ndarray) -> DisplayPoints:
         """The envelope points of the buckets completed by the chunk ``samples`` with link-frame ``H``."""
@@ -103,7 +173,9 @@ class RecordedSeries:
         t = traj.t[samples]
         with stage("envelopes"):
             flat = H.reshape(len(H), -1)
-            blocks = (flat, flat, traj.q[samples], traj.qd[samples], traj.qdd[samples])
+            blocks = [flat, flat, traj.q[samples], traj.qd[samples], traj.qdd[samples]]
+            if self.torques:
+                blocks.append(self._torque_block(samples))
             found = [envelope.add(t, block) for envelope, block in zip(self._envelopes, blocks, strict=True)]
         points = DisplayPoints(found[0][0], *(values for _, values in found))
         self._last = (samples.start, points)

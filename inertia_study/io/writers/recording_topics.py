@@ -9,6 +9,10 @@ Every topic is a ROS 2 ``sensor_msgs/msg/JointState``, one message per trajector
   frame (:mod:`inertia_study.analysis.elements`), ``name`` = ``h_1_1, h_1_2, ...``.
 * ``/effective_inertia``: motor-side effective inertia per axis, ``name`` = joint names.
 * ``/coupling``: ``k_i_j = h_ij / sqrt(h_ii h_jj)`` of the link-side H [-].
+* with torques: ``/torque/motor`` (the motor torque, efficiency applied [N m]),
+  ``/torque/link`` (the torque each drive applies to its link) and its parts
+  ``/torque/<part>`` (:data:`~inertia_study.dynamics.torque.PARTS`, link side),
+  ``/motor/speed`` [rad/s] and ``/motor/power`` (``tau_m w_m`` [W]), ``name`` = joint names.
 
 JointState serves as a vector of named float64 on purpose: it is the only standard ROS 2
 message with a name per value that rerun's importer turns into named series
@@ -29,13 +33,33 @@ from inertia_study.analysis.elements import coupling_pairs, element_names, frame
 from inertia_study.io.codecs.jointstate_cdr import JointStateLayout, joint_state_layout
 from inertia_study.model.drives import FRAMES
 from inertia_study.model.robot import Robot
-from inertia_study.model.units import element_units
+from inertia_study.model.units import element_units, motor_speed_units, torque_units
 
 TOPIC_JOINT_STATES = "/joint_states"
 TOPIC_JOINT_ACCELERATIONS = "/joint_accelerations"
 TOPIC_INERTIA = "/inertia/{frame}"
 TOPIC_EFFECTIVE_INERTIA = "/effective_inertia"
 TOPIC_COUPLING = "/coupling"
+TOPIC_TORQUE = "/torque/{name}"
+TOPIC_MOTOR_SPEED = "/motor/speed"
+TOPIC_MOTOR_POWER = "/motor/power"
+
+
+def torque_series(robot: Robot) -> list[tuple[str, str, list[str], str]]:
+    """``(series, topic, units, description)`` of each torque series, in the order of ``TORQUE_SERIES``."""
+    from inertia_study.dynamics.torque import PART_MEANING, PARTS
+
+    link = torque_units(robot, "link")
+    found = [("motor", TOPIC_TORQUE.format(name="motor"), torque_units(robot, "motor"),
+              "motor torque tau_m of each axis (gearbox efficiency applied), motor side"),
+             ("link", TOPIC_TORQUE.format(name="link"), link,
+              "joint torque tau of each axis: the torque its drive applies to its link, link side")]
+    found += [(part, TOPIC_TORQUE.format(name=part), link, f"joint torque part {part}: {PART_MEANING[part]}, link side")
+              for part in PARTS]
+    found += [("motor_speed", TOPIC_MOTOR_SPEED, motor_speed_units(robot), "motor speed w_m = r qd of each axis"),
+              ("power", TOPIC_MOTOR_POWER, ["W"] * robot.n,
+               "mechanical power at the motor shaft tau_m w_m (positive while the motor drives)")]
+    return found
 
 
 @dataclass(frozen=True)
@@ -79,8 +103,8 @@ def joint_units(robot: Robot, order: int) -> list[str]:
     return [("rad" if kind == "revolute" else "m") + suffix for kind in robot.joint_types]
 
 
-def recording_topics(robot: Robot) -> list[Topic]:
-    """Every topic of the recording of ``robot``, in the order of their messages per sample."""
+def recording_topics(robot: Robot, *, torques: bool = False) -> list[Topic]:
+    """Every topic of the recording of ``robot`` (with ``torques``: the torque series), in the order of their messages per sample."""
     joints, n = list(robot.joint_names), robot.n
     topics = [
         Topic(TOPIC_JOINT_STATES, joints, {"position": n, "velocity": n},
@@ -105,6 +129,9 @@ def recording_topics(robot: Robot) -> list[Topic]:
     topics.append(Topic(TOPIC_COUPLING, pairs, {"position": len(pairs)}, {"position": ["1"] * len(pairs)},
                         "normalised coupling k_i_j = h_ij / sqrt(h_ii h_jj) of the link-side H "
                         "(the motor frame gives the same up to the sign of r_i r_j)"))
+    if torques:
+        topics += [Topic(topic, joints, {"position": n}, {"position": units}, description)
+                   for _, topic, units, description in torque_series(robot)]
     return topics
 
 
@@ -146,8 +173,8 @@ class ArrayTopic:
                 "rate": rate}
 
 
-def display_topics(robot: Robot) -> list[ArrayTopic]:
-    """The topics of the ``display`` layout: the link frame at full rate first, then the envelopes."""
+def display_topics(robot: Robot, *, torques: bool = False) -> list[ArrayTopic]:
+    """The topics of the ``display`` layout: the link frame at full rate first, then the envelopes (``torques``: with the torque series)."""
     joints, n = list(robot.joint_names), robot.n
     topics = []
     for frame in FRAMES:
@@ -172,5 +199,8 @@ def display_topics(robot: Robot) -> list[ArrayTopic]:
     topics.append(ArrayTopic(TOPIC_COUPLING, pairs, ["1"] * len(pairs),
                              "normalised coupling k_i_j = h_ij / sqrt(h_ii h_jj) of the link-side H "
                              "(the motor frame gives the same up to the sign of r_i r_j)", full_rate=False, label="pair"))
+    if torques:
+        topics += [ArrayTopic(topic, joints, units, description, full_rate=False, label="axis")
+                   for _, topic, units, description in torque_series(robot)]
     topics.sort(key=lambda topic: not topic.full_rate)
     return topics

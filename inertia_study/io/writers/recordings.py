@@ -62,12 +62,17 @@ def trajectory_sha256(trajectory: Trajectory, path: Path | None) -> str:
 
 
 def run_metadata(robot: Robot, trajectory: Trajectory, *, trajectory_path: Path | None, frame: str,
-                 method: str, frame_meanings: dict[str, str], command_line: str) -> dict[str, str]:
-    """The run as the MCAP metadata record (every value a ``str``)."""
+                 method: str, frame_meanings: dict[str, str], command_line: str, payload: dict | None = None,
+                 loads=None) -> dict[str, str]:
+    """The run as the MCAP metadata record (every value a ``str``).
+
+    ``payload``: the payload carried (the ``payload`` object of ``analyze --json``);
+    ``loads``: the :class:`~inertia_study.dynamics.torque.TorqueModel` of the recorded torques.
+    """
     from inertia_study.model.units import element_units
 
     drives = robot.drives
-    return {
+    found = {
         "tool": "inertia-study",
         "tool_version": __version__,
         "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
@@ -91,7 +96,25 @@ def run_metadata(robot: Robot, trajectory: Trajectory, *, trajectory_path: Path 
         "frames": json.dumps(frame_meanings),
         "units": json.dumps({f: element_units(robot, f) for f in frame_meanings}),
         "time": "log_time = publish_time = header stamp = round((t + time_offset_s) * 1e9) ns",
+        "payload": "none" if payload is None else json.dumps(payload),
+        "motor_limits": json.dumps({"rated_torque_n_m": finite(drives.rated_torque), "max_torque_n_m": finite(drives.max_torque),
+                                    "max_speed_rad_s": finite(drives.max_speed),
+                                    "gearbox_efficiency": finite(drives.efficiency)}),
     }
+    if loads is not None:
+        wrench = loads.loads.wrench
+        found["torques"] = json.dumps({
+            "gravity_m_s2": finite(loads.gravity),
+            "wrench": None if wrench is None else {"force_n": finite(wrench[:3]), "moment_n_m": finite(wrench[3:]),
+                                                   "frame": loads.wrench_frame, "axes": "world"},
+            "coulomb_speed": loads.loads.coulomb_speed,
+        })
+    return found
+
+
+def finite(values) -> list[float | None]:
+    """Plain floats, ``None`` for NaN (unknown): JSON-ready."""
+    return [float(v) if np.isfinite(v) else None for v in np.asarray(values, dtype=float)]
 
 
 def recording_attachments(robot: Robot, trajectory_path: Path | None) -> list[tuple[str, str, bytes]]:
@@ -111,8 +134,12 @@ def recording_attachments(robot: Robot, trajectory_path: Path | None) -> list[tu
 def open_recordings(robot: Robot, trajectory: Trajectory, *, mcap: Path | None = None, rrd: Path | None = None,
                     frame: str = "motor", metadata: dict[str, str] | None = None,
                     attachments: Sequence[tuple[str, str, bytes]] = (), chunk_size: int = 16384,
-                    layout: str = "display", time_origin_ns: int = 0) -> Iterator[list]:
+                    layout: str = "display", time_origin_ns: int = 0, torques=None) -> Iterator[list]:
     """The sinks writing ``mcap`` and/or ``rrd``, finished on success and removed on failure.
+
+    ``torques`` (a :class:`~inertia_study.analysis.torques.TorqueSink` that the study calls
+    before these sinks): the torque series are recorded too, and the dashboard gets its
+    Drives tab.
 
     The rerun recording holds the matrix rows and heatmap of ``frame``; the MCAP file holds
     every frame. The Foxglove layout is written beside the MCAP file. ``layout`` is
@@ -127,7 +154,9 @@ def open_recordings(robot: Robot, trajectory: Trajectory, *, mcap: Path | None =
     from inertia_study.io.writers.recording_series import RecordedSeries, check_layout
 
     check_layout(layout)
-    series = RecordedSeries(robot, trajectory)
+    series = RecordedSeries(robot, trajectory, torques=torques is not None)
+    if torques is not None:
+        torques.subscribe(series.add_torques)
     sinks: list = []
     try:
         if mcap is not None and layout == "display":
@@ -136,7 +165,7 @@ def open_recordings(robot: Robot, trajectory: Trajectory, *, mcap: Path | None =
                                               time_origin_ns=time_origin_ns))
         elif mcap is not None:
             sinks.append(McapRecording(mcap, robot, trajectory, metadata=metadata or {}, attachments=attachments,
-                                       chunk_size=chunk_size, time_origin_ns=time_origin_ns))
+                                       chunk_size=chunk_size, time_origin_ns=time_origin_ns, series=series))
         if rrd is not None:
             sinks.append(RrdRecording(rrd, robot, trajectory, frames=(frame,), properties=metadata or {},
                                       series=series, lossless=layout == "lossless"))
@@ -144,7 +173,7 @@ def open_recordings(robot: Robot, trajectory: Trajectory, *, mcap: Path | None =
         for sink in list(sinks):
             sink.finish()
         if mcap is not None:
-            sinks.append(LayoutFile(layout_path(mcap), robot, lossless=layout == "lossless"))
+            sinks.append(LayoutFile(layout_path(mcap), robot, lossless=layout == "lossless", torques=series.torques))
     except BaseException:
         for sink in sinks:
             sink.abort()
