@@ -175,6 +175,12 @@ def test_export_takes_a_payload(tmp_path):
     assert result.exit_code == 0, result.output
     nominal = [np.diag(json.loads(p.read_text())["elements"]["max"]) for p in (plain, heavy)]
     assert np.all(nominal[1][:5] > nominal[0][:5])  # axis 6 turns the payload about its centre of mass
+    # the payload is in the file's source, and read back with it
+    from inertia_study.io.model_json import read_model
+
+    assert json.loads(plain.read_text())["source"]["payload"] is None
+    carried = read_model(heavy).source.payload
+    assert carried["mass"] == 15 and carried["com"] == [0.0, 0.0, 0.1] and carried["frame"] == "link6"
 
 
 @pytest.mark.parametrize("args, fragment", [

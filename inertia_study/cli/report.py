@@ -183,12 +183,12 @@ def export(
         warn("--dt is deprecated: use --control-period (the period of the sampled controller and plants)")
         control_period = dt
     reading = trajectory_options(topic, fix, time, resample, start, end)
-    study = run_study(robot_spec, trajectory_file, drives, method, strict_limits, reading, needs_drives=frame == "motor",
-                      payload=payload, payload_frame=payload_frame, torque_share=torque_share, coupling=coupling,
-                      budget=budget, budget_metric=budget_on, nominal=nominal, blocks=blocks, reference=reference,
-                      base=base)
+    study, carried, _ = run_studies(robot_spec, trajectory_file, drives, method, strict_limits, reading,
+                                    needs_drives=frame == "motor", payload=payload, payload_frame=payload_frame,
+                                    torque_share=torque_share, coupling=coupling, budget=budget, budget_metric=budget_on,
+                                    nominal=nominal, blocks=blocks, reference=reference, base=base)
     export = build_export(study, frame=frame, at=at, control_period=control_period, bandwidth_hz=bandwidth_hz,
-                          damping=damping, controller=controller, filter_ratio=filter_ratio, mask=mask)
+                          damping=damping, controller=controller, filter_ratio=filter_ratio, mask=mask, payload=carried)
     write_model(output, export)
     print(f"{export.n} axes, {export.frame} frame, model {export.models.exported} "
           f"({int((export.mask.sum() - export.n) // 2)} coupling pairs kept), {len(export.samples)} operating points; "

@@ -141,6 +141,8 @@ class RunSource(_ByKey):
         samples, duration_s, period_s: its length [-], duration [s] and median period [s].
         method: the inertia backend.
         tool: ``inertia-study <version>``.
+        payload: the payload the robot carries (mass [kg], com [m], inertia [kg m^2] about
+            its centre of mass, frame, description), or None.
 
     """
 
@@ -154,6 +156,7 @@ class RunSource(_ByKey):
     period_s: float
     method: str
     tool: str
+    payload: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -355,6 +358,7 @@ def build_export(
     mask: str = "recommended",
     dt: float | None = None,
     bandwidth: float | None = None,
+    payload: dict | None = None,
 ) -> ModelExport:
     """The MODEL.json contents for ``study`` (a :class:`~inertia_study.analysis.coupling.study.CouplingStudy`).
 
@@ -427,7 +431,7 @@ def build_export(
             for m, (k, reason) in enumerate(picks)
         ),
         controller=spec,
-        source=run_source(study),
+        source=run_source(study, payload),
         units=units_dict(frame, robot.joint_types),
     )
 
@@ -462,8 +466,8 @@ def model_selection(study, exported: str) -> ModelSelection:
                           errors=errors, exported=exported)
 
 
-def run_source(study) -> RunSource:
-    """Where the numbers came from."""
+def run_source(study, payload: dict | None = None) -> RunSource:
+    """Where the numbers came from (``payload``: the payload carried, as ``analyze --json`` gives it)."""
     robot, trajectory = study.robot, study.trajectory
     return RunSource(
         robot=robot.name,
@@ -476,6 +480,7 @@ def run_source(study) -> RunSource:
         period_s=trajectory.period,
         method=study.method,
         tool=f"inertia-study {__version__}",
+        payload=payload,
     )
 
 

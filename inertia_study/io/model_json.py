@@ -290,7 +290,15 @@ def _source_from(fields: _Fields) -> RunSource:
         period_s=fields.number("period_s"),
         method=fields.text("method"),
         tool=fields.text("tool"),
+        payload=_payload(fields.data.get("payload"), fields._name("payload")),
     )
+
+
+def _payload(value: Any, where: str) -> dict | None:
+    """The payload carried: an object (as ``analyze --json`` writes it) or null (none; older files lack it)."""
+    if value is not None and not isinstance(value, dict):
+        raise ModelFormatError(f"{where} must be an object or null")
+    return value
 
 
 def _samples(value: Any) -> tuple[SamplePoint, ...]:
