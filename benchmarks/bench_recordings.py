@@ -4,7 +4,8 @@
         [--variants study,display,lossless]
 
 Runs what ``inertia-study analyze --mcap --rrd`` runs (output checks, run metadata, the study
-with both writers as sinks, the statistics) on a UR5 trajectory generated in memory: smooth
+with the joint torques and both writers as sinks, the torque series recorded too, the
+statistics) on a UR5 trajectory generated in memory: smooth
 sinusoids with their analytic velocities and accelerations. Each variant runs in a fresh
 process so that its peak RSS is its own, and there, on the same samples, the two references:
 
@@ -14,7 +15,7 @@ process so that its peak RSS is its own, and there, on the same samples, the two
   link-frame matrix's unique elements), saved chunk by chunk with ``np.save`` into one file in
   the same folder (the I/O reference).
 
-Variants: ``study`` (statistics, no files), ``display`` (both recordings, the default layout),
+Variants: ``study`` (statistics and torques, no files), ``display`` (both recordings, the default layout),
 ``lossless`` (both recordings, every series at every sample). Before each, the files of the
 one before are deleted and written back (``os.sync``). Sizes are also given per hour of
 trajectory (they are proportional to its length).
@@ -104,6 +105,8 @@ def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
     """One variant in this process, then its references; returns the figures."""
     from inertia_study.analysis.statistics import study_inertia
     from inertia_study.analysis.summary import FRAME_MEANING
+    from inertia_study.analysis.torques import TorqueSink
+    from inertia_study.cli.process import fix_heap_threshold
     from inertia_study.io.writers.recordings import (
         check_recordings,
         open_recordings,
@@ -112,6 +115,7 @@ def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
     )
     from inertia_study.trajectory.trajectory import Trajectory
 
+    fix_heap_threshold()  # as the command line does at start-up
     samples = int(hours * 3600 * rate)
     robot, trajectory = ur5_trajectory(samples, rate)
     files = variant != "study"
@@ -120,23 +124,27 @@ def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
     short = Trajectory(t=trajectory.t[warm], q=trajectory.q[warm], qd=trajectory.qd[warm], qdd=trajectory.qdd[warm],
                        joint_names=robot.joint_names)
     if files:  # compile the kernels (cached on disk) and start rerun once, outside the timing
+        torques = TorqueSink(robot, short)
         with open_recordings(robot, short, mcap=out / "warm.mcap", rrd=out / "warm.rrd", frame="paper",
-                             layout=variant) as sinks:
-            study_inertia(robot, short, sinks=sinks)
+                             layout=variant, torques=torques) as sinks:
+            study_inertia(robot, short, sinks=[torques, *sinks])
         for path in out.glob("warm.*"):
             path.unlink()
-    study_inertia(robot, short)
+    study_inertia(robot, short, sinks=[TorqueSink(robot, short)])
     start = time.perf_counter()
+    torques = TorqueSink(robot, trajectory)
     if not files:
-        stats = study_inertia(robot, trajectory)
+        stats = study_inertia(robot, trajectory, sinks=[torques])
     else:
         check_recordings(mcap=mcap, rrd=rrd, inputs=[robot.source], force=True)
         metadata = run_metadata(robot, trajectory, trajectory_path=None, frame="paper", method="crba-batched",
-                                frame_meanings=FRAME_MEANING, command_line="benchmarks/bench_recordings.py")
+                                frame_meanings=FRAME_MEANING, command_line="benchmarks/bench_recordings.py",
+                                loads=torques.model)
         with open_recordings(robot, trajectory, mcap=mcap, rrd=rrd, frame="paper", metadata=metadata,
                              attachments=recording_attachments(robot, None), layout=variant,
-                             time_origin_ns=1_767_225_600 * 10**9) as sinks:
-            stats = study_inertia(robot, trajectory, sinks=sinks)
+                             time_origin_ns=1_767_225_600 * 10**9, torques=torques) as sinks:
+            stats = study_inertia(robot, trajectory, sinks=[torques, *sinks])
+    torques.result()
     stats.referred(robot.drives, "paper")
     wall = time.perf_counter() - start
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

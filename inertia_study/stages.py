@@ -17,7 +17,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
 
-STAGE_ORDER = ("read", "derivatives", "H", "statistics", "envelopes", "MCAP encode", "MCAP compress", "MCAP write",
+STAGE_ORDER = ("read", "derivatives", "H", "statistics", "torques", "envelopes", "MCAP encode", "MCAP compress", "MCAP write",
                "rrd encode", "rrd write")
 
 

@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _fold(t, values, columns, pairs, roots, t0, bucket, state_bucket, state_first, state_last, lo, hi, lo_at, hi_at,
           count, row, root, out_t, out_v):
     """Fold a chunk into the open bucket; write the points of closed buckets; return how many.
@@ -69,7 +69,7 @@ def _fold(t, values, columns, pairs, roots, t0, bucket, state_bucket, state_firs
     return points
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _emit(first, last, lo, hi, lo_at, hi_at, count, out_t, out_v, points):
     m = lo.shape[0]
     if count == 1:

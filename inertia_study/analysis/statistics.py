@@ -87,7 +87,7 @@ def update_extreme(best: np.ndarray, where: np.ndarray, values: np.ndarray, star
     where[better] = k[better] + start
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _accumulate(H, start, shift, lo, hi, peak, peak_at, total, squares):
     """Fold a chunk ``(k, n, n)`` into the running min, max, max |h| (first index of a tie) and shifted sums."""
     k, n, m = H.shape

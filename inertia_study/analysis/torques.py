@@ -19,6 +19,7 @@ from inertia_study.dynamics.inertia import CHUNK_SIZE, iter_inertia
 from inertia_study.dynamics.torque import PART_MEANING, PARTS, Loads, TorqueChunk, TorqueModel
 from inertia_study.model.drives import RPM
 from inertia_study.model.robot import Robot
+from inertia_study.stages import stage
 from inertia_study.trajectory.trajectory import Trajectory
 
 ChunkConsumer = Callable[[slice, TorqueChunk], None]
@@ -159,8 +160,9 @@ class TorqueSink:
 
     def __call__(self, samples: slice, H: np.ndarray) -> None:
         """Take the chunk of H ``(k, n, n)`` of ``samples``."""
-        chunk = self.model.compute(samples, H, self.trajectory)
-        self.accumulator.add(samples, chunk)
+        with stage("torques"):
+            chunk = self.model.compute(samples, H, self.trajectory)
+            self.accumulator.add(samples, chunk)
         for consumer in self.consumers:
             consumer(samples, chunk)
 

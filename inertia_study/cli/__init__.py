@@ -181,4 +181,7 @@ _register()
 
 def main() -> None:
     """Console-script entry point."""
+    from inertia_study.cli.process import fix_heap_threshold
+
+    fix_heap_threshold()
     app()

@@ -376,6 +376,7 @@ def build_export(
         mask: the simplified model whose mask is exported (``recommended`` or a model name).
         dt: deprecated name of ``control_period``.
         bandwidth: deprecated, the natural frequency in rad/s.
+        payload: the payload the robot carries, recorded in ``source`` (as ``analyze --json`` gives it).
 
     """
     robot, trajectory, options = study.robot, study.trajectory, study.options

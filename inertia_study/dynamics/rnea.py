@@ -90,7 +90,7 @@ def _to_parent(prot, Q, j, kind, c, s, x0, x1, x2):
             prot[j, 2, 0] * y0 + prot[j, 2, 1] * y1 + prot[j, 2, 2] * y2)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, nogil=True)
 def _rnea_batch(parent, kinds, axis, prot, ptra, mass, lever, inertia, q, qd, qdd, H, gravity,
                 wrench, path, wrench_point, diagonal, coupling, coriolis, gravity_out, external, total_out):
     n = parent.shape[0]

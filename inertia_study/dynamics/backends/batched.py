@@ -48,7 +48,7 @@ def _rotation(u, angle, out):  # Rodrigues: R = E + s [u]x + (1 - c) [u]x^2
     out[2, 2] = c + k * z * z
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, nogil=True)
 def _crba_batch(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrelated, q, out,
                 base_mass, base_lever, base_inertia, floating):
     n = parent.shape[0]

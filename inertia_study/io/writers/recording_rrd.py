@@ -169,6 +169,8 @@ class RrdRecording:
         self.torques = self.series.torques
         self._operating: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # whole samples, sent at the end
         self._time_span = [np.inf, -np.inf]
+        self._collected_points: list = []  # display layout: what the chunks since the last send gave
+        self._collected_shown: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._output = AtomicOutput(self.path)
         read_fd, write_fd = os.pipe()
         self._pump = _Pump(read_fd, self._output.stream)
@@ -233,20 +235,48 @@ class RrdRecording:
     # -- per chunk ------------------------------------------------------------------------
 
     def __call__(self, samples: slice, H: np.ndarray) -> None:
-        """Send the chunk ``samples`` with its link-frame matrices ``H`` ``(k, n, n)``."""
+        """Send the chunk ``samples`` with its link-frame matrices ``H`` ``(k, n, n)``.
+
+        The display layout collects the chunks' envelope points and display samples and sends
+        them every :data:`FLUSH_SAMPLES` samples (fewer, longer columns: rerun's cost is per call).
+        """
         if self._pump.error is not None:
             raise write_error(self.path, self._pump.error)
-        self.series.points(samples, H)  # computed once for both writers ("envelopes")
+        points = self.series.points(samples, H)  # computed once for both writers ("envelopes")
         with stage("rrd encode"):
-            self._send(samples, H)
+            if self.lossless:
+                self._send(samples, H)
+            else:
+                self._collect(samples, H, points)
             if self.torques:
                 t, speed, torque = self.series.operating_points(samples)
                 self._operating.append((t.copy(), speed.copy(), torque.copy()))
         self._unflushed += samples.stop - samples.start
         if self._unflushed >= FLUSH_SAMPLES:
+            self._send_collected()
             with stage("rrd write"):
                 self.rec.flush()  # blocks until written to the pipe, i.e. until the disk takes it
             self._unflushed = 0
+
+    def _collect(self, samples: slice, H: np.ndarray, points) -> None:
+        """Keep the chunk's envelope points and its display samples (time, H, q) for :meth:`_send_collected`."""
+        self._collected_points.append(points)
+        t, keep = self._display_keep(samples)
+        if len(keep):
+            self._collected_shown.append((t[keep], H[keep], self.trajectory.q[samples][keep]))
+
+    def _send_collected(self) -> None:
+        """Send what :meth:`_collect` kept."""
+        from inertia_study.io.writers.recording_series import DisplayPoints
+
+        with stage("rrd encode"):
+            if self._collected_points:
+                self._send_points(DisplayPoints.concatenate(self._collected_points))
+                self._collected_points.clear()
+            if self._collected_shown:
+                t, H, q = (np.concatenate(part) for part in zip(*self._collected_shown, strict=True))
+                self._send_shown(t, H, q)
+                self._collected_shown.clear()
 
     def _send(self, samples: slice, H: np.ndarray) -> None:
         """The scalar series (every sample, or the display envelope); the heatmaps and the robot at the display rate."""
@@ -257,11 +287,7 @@ class RrdRecording:
         def send(entity: str, values: np.ndarray, index) -> None:
             rec.send_columns(entity, indexes=[index], columns=[scalar_column(values)], strict=True)
 
-        points = self.series.points(samples, H)
-        self._send_points(points)
-        if not self.lossless:  # the heatmaps need the matrices at their display samples only
-            self._send_display(samples, None, H)
-            return
+        self._send_points(self.series.points(samples, H))
         matrices = {frame: H if frame == "link" else H * self._scales[frame] for frame in self.frames}
         index = rr.TimeColumn(TIMELINE, duration=durations(traj.t[samples]))
         for name in ("q", "qd", "qdd"):
@@ -326,36 +352,38 @@ class RrdRecording:
         if self.torques:
             self._send_torques(index, lambda name: series.torque(points, name), points.t)
 
-    def _send_display(self, samples: slice, matrices: dict[str, np.ndarray] | None, H: np.ndarray) -> None:
-        """The heatmaps (the matrix, and |k_ij|) and the robot's joints at the samples opening a new display slot.
-
-        ``matrices`` are the chunk's matrices in each frame, or ``None`` to compute them at those samples only.
-        """
-        import rerun as rr
-
+    def _display_keep(self, samples: slice) -> tuple[np.ndarray, np.ndarray]:
+        """The chunk's times and the indices of its samples that open a new display slot."""
         traj = self.trajectory
         t = traj.t[samples]
         keep = display_samples(t, float(traj.t[0]), self._last_slot)
-        if not len(keep):
-            return
+        if len(keep):
+            self._last_slot = float(np.floor((t[keep[-1]] - traj.t[0]) * DISPLAY_RATE))
+        return t, keep
+
+    def _send_display(self, samples: slice, matrices: dict[str, np.ndarray], H: np.ndarray) -> None:
+        """The heatmaps and the robot at the chunk's display samples (lossless: from its matrices in every frame)."""
+        t, keep = self._display_keep(samples)
+        if len(keep):
+            self._send_shown(t[keep], H[keep], self.trajectory.q[samples][keep],
+                             {frame: matrix[keep] for frame, matrix in matrices.items()})
+
+    def _send_shown(self, t: np.ndarray, H: np.ndarray, q: np.ndarray, matrices: dict[str, np.ndarray] | None = None) -> None:
+        """The heatmaps (the matrix, and |k_ij|) and the robot's joints at times ``t`` with link-frame ``H`` and joints ``q``."""
+        import rerun as rr
+
         if matrices is None:
-            shown_H = H[keep]
-            matrices = {frame: shown_H if frame == "link" else shown_H * self._scales[frame] for frame in self.frames}
-            keep_in = np.arange(len(keep))
-        else:
-            keep_in = keep
-        self._last_slot = float(np.floor((t[keep[-1]] - traj.t[0]) * DISPLAY_RATE))
-        shown = rr.TimeColumn(TIMELINE, duration=durations(t[keep]))
+            matrices = {frame: H if frame == "link" else H * self._scales[frame] for frame in self.frames}
+        shown = rr.TimeColumn(TIMELINE, duration=durations(t))
         for frame, matrix in matrices.items():
-            shown_matrix = matrix[keep_in]
             self.rec.send_columns(f"{ENTITY_MATRIX.format(frame=frame)}/heatmap", indexes=[shown],
-                                  columns=[tensor_column(shown_matrix)], strict=True)
+                                  columns=[tensor_column(matrix)], strict=True)
             span = self._heat_range[frame]
-            span[0], span[1] = min(span[0], float(shown_matrix.min())), max(span[1], float(shown_matrix.max()))
-        k = np.abs(coupling_matrix(H[keep]))
+            span[0], span[1] = min(span[0], float(matrix.min())), max(span[1], float(matrix.max()))
+        k = np.abs(coupling_matrix(H))
         k[:, np.arange(self.robot.n), np.arange(self.robot.n)] = 0.0  # the diagonal (1) is no coupling
         self.rec.send_columns(ENTITY_COUPLING_MATRIX, indexes=[shown], columns=[tensor_column(k)], strict=True)
-        self.drawing.send(self.rec, shown, traj.q[samples][keep])
+        self.drawing.send(self.rec, shown, q)
 
     def _send_largest(self) -> None:
         """The largest couplings, one entity each (only they in the Overview's legend), from the envelope kept."""
@@ -455,6 +483,7 @@ class RrdRecording:
         import rerun as rr
 
         try:
+            self._send_collected()
             self._send_points(self.series.finish())
             self._send_largest()
             if self.torques:

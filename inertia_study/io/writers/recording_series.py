@@ -84,6 +84,16 @@ class DisplayPoints:
     def __len__(self) -> int:
         return len(self.t)
 
+    @classmethod
+    def concatenate(cls, parts: list[DisplayPoints]) -> DisplayPoints:
+        """The points of ``parts`` one after the other."""
+        if len(parts) == 1:
+            return parts[0]
+        torques = None if parts[0].torques is None else np.concatenate([p.torques for p in parts])
+        t, link, coupling, q, qd, qdd = (np.concatenate([getattr(p, name) for p in parts])
+                                         for name in ("t", "link", "coupling", "q", "qd", "qdd"))
+        return cls(t, link, coupling, q, qd, qdd, torques=torques)
+
 
 class RecordedSeries:
     """The display envelopes of a study, chunk by chunk, shared by the MCAP and rerun writers.

@@ -7,8 +7,11 @@ finishes every file when the study completes, or removes every partial file when
 
 from __future__ import annotations
 
+import contextvars
 import hashlib
 import json
+import queue
+import threading
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from datetime import UTC, datetime
@@ -130,6 +133,98 @@ def recording_attachments(robot: Robot, trajectory_path: Path | None) -> list[tu
             for path, data in found]
 
 
+class WriterThread:
+    """The recording writers on a thread of their own, one study chunk behind the study.
+
+    A study sink (``(samples, H)``), and with torques a consumer of the
+    :class:`~inertia_study.analysis.torques.TorqueSink` (:meth:`torques`, called before the
+    sink for the same chunk): each chunk's H and torques are copied into one of two buffers
+    and handed to the thread, which feeds the :class:`RecordedSeries` and every writer in
+    order; the study computes the next chunk meanwhile (the kernels release the GIL). The
+    study waits when both buffers are in use. The first error of a writer is raised by the
+    next call or by :meth:`finish`, unchanged (an :class:`~inertia_study.errors.OutputError`
+    stays one). The thread runs in a copy of the caller's context, so ``analyze --profile``
+    sees its stages.
+    """
+
+    def __init__(self, writers: Sequence, series, robot: Robot, chunk_size: int) -> None:
+        from inertia_study.dynamics.torque import PARTS, TorqueChunk
+
+        self.writers = list(writers)
+        self.series = series
+        n = robot.n
+        self._free: queue.Queue = queue.Queue()
+        for _ in range(2):
+            torques = None
+            if series.torques:
+                torques = TorqueChunk(parts={name: np.empty((chunk_size, n)) for name in PARTS}, link=np.empty((chunk_size, n)),
+                                      motor=np.empty((chunk_size, n)), motor_speed=np.empty((chunk_size, n)))
+            self._free.put((np.empty((chunk_size, n, n)), torques))
+        self._jobs: queue.Queue = queue.Queue()
+        self._held: tuple[int, tuple] | None = None  # the buffers of the chunk being handed over
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=contextvars.copy_context().run, args=(self._run,), name="recordings",
+                                        daemon=True)
+        self._thread.start()
+
+    def _buffers(self, samples: slice) -> tuple:
+        if self._error is not None:
+            raise self._error
+        if self._held is None or self._held[0] != samples.start:
+            self._held = (samples.start, self._free.get())  # waits while the thread has both
+        return self._held[1]
+
+    def torques(self, samples: slice, chunk) -> None:
+        """Copy the chunk's torques (a ``TorqueSink`` consumer)."""
+        _, torques = self._buffers(samples)
+        k = len(chunk.link)
+        for name, values in chunk.parts.items():
+            np.copyto(torques.parts[name][:k], values)
+        for name in ("link", "motor", "motor_speed"):
+            np.copyto(getattr(torques, name)[:k], getattr(chunk, name))
+
+    def __call__(self, samples: slice, H: np.ndarray) -> None:
+        """Copy the chunk's H and hand the chunk to the thread."""
+        matrices, torques = self._buffers(samples)
+        np.copyto(matrices[: len(H)], H)
+        self._held = None
+        self._jobs.put((samples, matrices, torques))
+
+    def _run(self) -> None:
+        from inertia_study.dynamics.torque import TorqueChunk
+
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            samples, matrices, torques = job
+            k = samples.stop - samples.start
+            try:
+                if self._error is None:
+                    if torques is not None:
+                        self.series.add_torques(samples, TorqueChunk(
+                            parts={name: values[:k] for name, values in torques.parts.items()}, link=torques.link[:k],
+                            motor=torques.motor[:k], motor_speed=torques.motor_speed[:k]))
+                    for writer in self.writers:
+                        writer(samples, matrices[:k])
+            except BaseException as err:  # noqa: BLE001 (raised again on the study's thread)
+                self._error = err
+            finally:
+                self._free.put((matrices, torques))
+
+    def finish(self) -> None:
+        """Wait until every chunk handed over is written; raise a writer's error."""
+        self.stop()
+        if self._error is not None:
+            raise self._error
+
+    def stop(self) -> None:
+        """Let the thread finish what it has and end."""
+        if self._thread.is_alive():
+            self._jobs.put(None)
+            self._thread.join()
+
+
 @contextmanager
 def open_recordings(robot: Robot, trajectory: Trajectory, *, mcap: Path | None = None, rrd: Path | None = None,
                     frame: str = "motor", metadata: dict[str, str] | None = None,
@@ -139,7 +234,7 @@ def open_recordings(robot: Robot, trajectory: Trajectory, *, mcap: Path | None =
 
     ``torques`` (a :class:`~inertia_study.analysis.torques.TorqueSink` that the study calls
     before these sinks): the torque series are recorded too, and the dashboard gets its
-    Drives tab.
+    Drives tab. The writers run on a :class:`WriterThread`, the one sink yielded.
 
     The rerun recording holds the matrix rows and heatmap of ``frame``; the MCAP file holds
     every frame. The Foxglove layout is written beside the MCAP file. ``layout`` is
@@ -155,9 +250,8 @@ def open_recordings(robot: Robot, trajectory: Trajectory, *, mcap: Path | None =
 
     check_layout(layout)
     series = RecordedSeries(robot, trajectory, torques=torques is not None)
-    if torques is not None:
-        torques.subscribe(series.add_torques)
     sinks: list = []
+    thread: WriterThread | None = None
     try:
         if mcap is not None and layout == "display":
             sinks.append(DisplayMcapRecording(mcap, robot, trajectory, series=series, metadata=metadata or {},
@@ -169,12 +263,18 @@ def open_recordings(robot: Robot, trajectory: Trajectory, *, mcap: Path | None =
         if rrd is not None:
             sinks.append(RrdRecording(rrd, robot, trajectory, frames=(frame,), properties=metadata or {},
                                       series=series, lossless=layout == "lossless"))
-        yield sinks
+        thread = WriterThread(sinks, series, robot, min(chunk_size, trajectory.samples))
+        if torques is not None:
+            torques.subscribe(thread.torques)
+        yield [thread]
+        thread.finish()
         for sink in list(sinks):
             sink.finish()
         if mcap is not None:
             sinks.append(LayoutFile(layout_path(mcap), robot, lossless=layout == "lossless", torques=series.torques))
     except BaseException:
+        if thread is not None:
+            thread.stop()
         for sink in sinks:
             sink.abort()
         raise
