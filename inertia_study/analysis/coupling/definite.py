@@ -21,11 +21,15 @@ def _cholesky_ok(H, out):  # pragma: no cover - compiled
     for b in prange(blocks):
         L = np.empty((n, n))
         for t in range(b * BLOCK, min(samples, (b + 1) * BLOCK)):
-            out[t] = _factor(H[t], L)
+            out[t] = cholesky_ok(H[t], L)
 
 
 @njit(cache=True, inline="always")
-def _factor(A, L):  # pragma: no cover - compiled
+def cholesky_ok(A, L):  # pragma: no cover - compiled
+    """Whether the symmetric ``A`` ``(n, n)`` (lower triangle read) is positive definite; ``L`` is scratch.
+
+    The one definiteness test of the package (numba inlines it into the compiled loops).
+    """
     n = A.shape[0]
     for j in range(n):
         pivot = A[j, j]

@@ -20,9 +20,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
+from inertia_study.analysis.coupling.sums import pairwise_sum
 from inertia_study.analysis.elements import coupling_matrix
-from inertia_study.analysis.statistics import ElementAccumulator, ElementStats, update_extreme
+from inertia_study.analysis.statistics import ElementAccumulator, ElementStats
 from inertia_study.errors import InertiaStudyError
 from inertia_study.model.drives import Drives
 
@@ -165,16 +167,25 @@ class CouplingAccumulator:
         self.diagonal_argmin = np.zeros(n, dtype=np.int64)
 
     def add(self, samples: slice, H: np.ndarray) -> None:
-        """Accumulate one chunk: ``H`` ``(k, n, n)`` for ``samples``."""
-        a = self.qdd[samples]
-        self.k.add(samples, coupling_matrix(H))
-        C = H * a[:, None, :]
-        self.torque.add(samples, C)
-        tau = C.sum(axis=2)
-        np.maximum(self.inertial_max, np.abs(tau).max(axis=0), out=self.inertial_max)
-        self.inertial_sumsq += np.einsum("ki,ki->i", tau, tau)
-        update_extreme(self.diagonal_min, self.diagonal_argmin, np.diagonal(H, axis1=1, axis2=2), samples.start,
-                       lowest=True)
+        """Accumulate one chunk: ``H`` ``(k, n, n)`` for ``samples``.
+
+        One compiled pass over the chunk (:func:`_add_chunk`), no ``(k, n, n)`` temporaries:
+        the same ``k_ij`` (:func:`~inertia_study.analysis.elements.coupling_matrix`'s formula),
+        ``c_ij`` and extremes as the numpy expressions, sums in sample order.
+        """
+        if len(H) == 0:
+            return
+        H = np.ascontiguousarray(H, dtype=np.float64)
+        a = np.ascontiguousarray(self.qdd[samples], dtype=np.float64)
+        k, c = self.k, self.torque
+        if k.shift is None or c.shift is None:  # shifting by a typical value keeps sumsq accurate
+            k.shift = coupling_matrix(H[:1])[0]
+            c.shift = H[0] * a[0]
+        _add_chunk(H, a, samples.start, k.shift, k.min, k.max, k.max_abs, k.argmax_abs, k.sum, k.sumsq,
+                   c.shift, c.min, c.max, c.max_abs, c.argmax_abs, c.sum, c.sumsq,
+                   self.inertial_max, self.inertial_sumsq, self.diagonal_min, self.diagonal_argmin)
+        k.count += len(H)
+        c.count += len(H)
 
     def merge(self, other: CouplingAccumulator) -> None:
         """Fold in ``other``, the accumulator of the samples that follow these (another range)."""
@@ -200,6 +211,59 @@ class CouplingAccumulator:
             inertial_rms=np.sqrt(self.inertial_sumsq / count),
             diagonal_argmin=self.diagonal_argmin.copy(),
         )
+
+
+@njit(cache=True)
+def _add_chunk(H, a, start, ks, klo, khi, kpeak, kat, ksum, ksq, cs, clo, chi, cpeak, cat, csum, csq,
+               inertial_max, inertial_sumsq, diagonal_min, diagonal_argmin):  # pragma: no cover - compiled
+    """:meth:`CouplingAccumulator.add` on a chunk ``H`` ``(k, n, n)`` with accelerations ``a`` ``(k, n)``.
+
+    ``tau_i`` is summed in the order of ``C.sum(axis=2)`` and its squares per chunk as
+    ``einsum("ki,ki->i")`` does (:mod:`~inertia_study.analysis.coupling.sums`).
+    """
+    samples, n = H.shape[0], H.shape[1]
+    root = np.empty(n)
+    c = np.empty(n)
+    squares = np.zeros(n)
+    for t in range(samples):
+        at = start + t
+        for i in range(n):
+            root[i] = np.sqrt(H[t, i, i])
+        for i in range(n):
+            for j in range(n):
+                h = H[t, i, j]
+                v = h / (root[i] * root[j])
+                if v < klo[i, j]:
+                    klo[i, j] = v
+                if v > khi[i, j]:
+                    khi[i, j] = v
+                if abs(v) > kpeak[i, j]:
+                    kpeak[i, j] = abs(v)
+                    kat[i, j] = at
+                d = v - ks[i, j]
+                ksum[i, j] += d
+                ksq[i, j] += d * d
+                v = h * a[t, j]
+                c[j] = v
+                if v < clo[i, j]:
+                    clo[i, j] = v
+                if v > chi[i, j]:
+                    chi[i, j] = v
+                if abs(v) > cpeak[i, j]:
+                    cpeak[i, j] = abs(v)
+                    cat[i, j] = at
+                d = v - cs[i, j]
+                csum[i, j] += d
+                csq[i, j] += d * d
+            tau = pairwise_sum(c, n)
+            if abs(tau) > inertial_max[i]:
+                inertial_max[i] = abs(tau)
+            squares[i] += tau * tau
+            if H[t, i, i] < diagonal_min[i]:
+                diagonal_min[i] = H[t, i, i]
+                diagonal_argmin[i] = at
+    for i in range(n):
+        inertial_sumsq[i] += squares[i]
 
 
 @dataclass(frozen=True)

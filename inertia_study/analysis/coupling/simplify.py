@@ -17,14 +17,16 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from inertia_study.analysis.coupling.definite import positive_definite
+from inertia_study.analysis.coupling.definite import cholesky_ok
 from inertia_study.analysis.coupling.metrics import ThresholdError
-from inertia_study.analysis.statistics import update_extreme
+from inertia_study.analysis.coupling.sums import einsum_sum
 from inertia_study.errors import InertiaStudyError
 
 NOMINALS = ("mean", "max", "min")
 BUDGET_METRICS = ("max", "rms")
+FULL, DIAGONAL, CONSTANT, MASKED = 0, 1, 2, 3  # how the compiled accumulator evaluates a model
 
 
 class PartitionError(InertiaStudyError, ValueError):
@@ -259,39 +261,43 @@ class ModelErrorAccumulator:
         self.max = np.zeros((len(models), n))
         self.argmax = np.zeros((len(models), n), dtype=np.int64)
         self.failures = np.zeros(len(models), dtype=np.int64)
-        self.first = [None] * len(models)
+        self.first: list[int | None] = [None] * len(models)
+        self.kinds = np.array([self._kind(m) for m in self.models], dtype=np.int64)
+        self.masks = np.array([m.mask for m in self.models], dtype=np.bool_).reshape(len(models), n, n)
+        self.constants = np.array([np.zeros(n) if m.constant is None else m.constant for m in self.models],
+                                  dtype=np.float64).reshape(len(models), n)
 
     def add(self, samples: slice, H: np.ndarray) -> None:
-        """Accumulate one chunk ``H`` ``(k, n, n)`` (link side) for ``samples``."""
-        a = self.qdd[samples]
-        tau = np.einsum("kij,kj->ki", H, a)
-        for m, simplified in enumerate(self.models):
-            e, ok = self._error(simplified, H, a, tau)
-            self._add_error(m, samples.start, e)
-            bad = np.flatnonzero(~ok)
-            self.failures[m] += bad.size
-            if bad.size and self.first[m] is None:
-                self.first[m] = int(bad[0]) + samples.start
+        """Accumulate one chunk ``H`` ``(k, n, n)`` (link side) for ``samples``.
+
+        One compiled pass over the chunk for every model (:func:`_add_errors`), without
+        building ``H_s``: ``e = H_s qdd - H qdd`` per sample and model, its running sum of
+        squares and first largest ``|e_i|``, and the definiteness of ``H_s`` (Cholesky).
+        """
+        if len(H) == 0:
+            return
+        first = np.array([-1 if f is None else f for f in self.first], dtype=np.int64)
+        _add_errors(np.ascontiguousarray(H, dtype=np.float64), np.ascontiguousarray(self.qdd[samples], dtype=np.float64),
+                    samples.start, self.kinds, self.masks, self.constants, self.sumsq, self.max, self.argmax,
+                    self.failures, first)
+        self.first = [None if f < 0 else int(f) for f in first]
         self.count += len(H)
 
     @staticmethod
-    def _error(simplified: SimplifiedModel, H: np.ndarray, a: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(H_s a - H a, H_s positive definite)`` per sample, without building ``H_s`` where its form allows.
+    def _kind(simplified: SimplifiedModel) -> int:
+        """How :func:`_add_errors` evaluates a model, without building ``H_s`` where its form allows.
 
         The same numbers as ``einsum(H_s, a) - tau``: a diagonal ``H_s`` times ``a`` is
         ``diag(H_s) * a`` exactly (the other terms of each sum are zeros); ``H_s = H`` gives
         zero; a constant diagonal is positive definite at every sample or at none.
         """
         if simplified.constant is not None:
-            ok = np.full(len(H), bool(np.all(simplified.constant > 0)))
-            return simplified.constant * a - tau, ok
+            return CONSTANT
         if simplified.diagonal:
-            diagonal = np.diagonal(H, axis1=1, axis2=2)
-            return diagonal * a - tau, np.asarray((diagonal > 0).all(axis=1))
+            return DIAGONAL
         if simplified.mask.all():
-            return np.zeros_like(tau), positive_definite(H)
-        Hs = simplified.apply(H)
-        return np.einsum("kij,kj->ki", Hs, a) - tau, positive_definite(Hs)
+            return FULL
+        return MASKED
 
     def merge(self, other: ModelErrorAccumulator) -> None:
         """Fold in ``other``, the accumulator of the samples that follow these (another range)."""
@@ -306,10 +312,6 @@ class ModelErrorAccumulator:
     def __getstate__(self) -> dict:
         return {**self.__dict__, "qdd": None}  # shipped between processes without the trajectory
 
-    def _add_error(self, m: int, start: int, e: np.ndarray) -> None:
-        self.sumsq[m] += np.einsum("ki,ki->i", e, e)
-        update_extreme(self.max[m], self.argmax[m], np.abs(e), start)
-
     def result(self) -> dict[str, ModelErrors]:
         """Errors by model name."""
         return {
@@ -322,6 +324,70 @@ class ModelErrorAccumulator:
             )
             for m, simplified in enumerate(self.models)
         }
+
+
+@njit(cache=True)
+def _add_errors(H, a, start, kinds, masks, constants, sumsq, peak, peak_at, failures, first):  # pragma: no cover
+    """:meth:`ModelErrorAccumulator.add`: every model's error and definiteness on a chunk ``H`` ``(k, n, n)``.
+
+    Sums in the order of ``einsum("kij,kj->ki", H_s, a) - einsum("kij,kj->ki", H, a)`` and of
+    the chunk's ``einsum("ki,ki->i", e, e)`` (:mod:`~inertia_study.analysis.coupling.sums`),
+    so the errors are those of the numpy expressions.
+    """
+    samples, n = H.shape[0], H.shape[1]
+    models = kinds.shape[0]
+    tau = np.empty(n)
+    e = np.empty(n)
+    p = np.empty(n)
+    A = np.empty((n, n))
+    L = np.empty((n, n))
+    squares = np.zeros((models, n))
+    constant_ok = np.empty(models, dtype=np.bool_)
+    for m in range(models):
+        constant_ok[m] = True
+        for i in range(n):
+            if not constants[m, i] > 0:
+                constant_ok[m] = False
+    for t in range(samples):
+        for i in range(n):
+            for j in range(n):
+                p[j] = H[t, i, j] * a[t, j]
+            tau[i] = einsum_sum(p, n)
+        for m in range(models):
+            kind = kinds[m]
+            ok = True
+            if kind == FULL:
+                ok = cholesky_ok(H[t], L)
+                for i in range(n):
+                    e[i] = 0.0
+            elif kind == DIAGONAL:
+                for i in range(n):
+                    e[i] = H[t, i, i] * a[t, i] - tau[i]
+                    if not H[t, i, i] > 0:
+                        ok = False
+            elif kind == CONSTANT:
+                ok = constant_ok[m]
+                for i in range(n):
+                    e[i] = constants[m, i] * a[t, i] - tau[i]
+            else:
+                for i in range(n):
+                    for j in range(n):
+                        A[i, j] = H[t, i, j] * (1.0 if masks[m, i, j] else 0.0)  # H * mask: a dropped term is +-0
+                        p[j] = A[i, j] * a[t, j]
+                    e[i] = einsum_sum(p, n) - tau[i]
+                ok = cholesky_ok(A, L)
+            for i in range(n):
+                squares[m, i] += e[i] * e[i]
+                if abs(e[i]) > peak[m, i]:
+                    peak[m, i] = abs(e[i])
+                    peak_at[m, i] = start + t
+            if not ok:
+                failures[m] += 1
+                if first[m] < 0:
+                    first[m] = start + t
+    for m in range(models):
+        for i in range(n):
+            sumsq[m, i] += squares[m, i]
 
 
 def meets_budget(errors: ModelErrors, reference: np.ndarray, budget: float, *, metric: str = "max") -> bool:
