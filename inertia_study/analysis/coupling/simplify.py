@@ -19,9 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from inertia_study.analysis.coupling.definite import cholesky_ok
 from inertia_study.analysis.coupling.metrics import ThresholdError
-from inertia_study.analysis.coupling.sums import einsum_sum
 from inertia_study.errors import InertiaStudyError
 
 NOMINALS = ("mean", "max", "min")
@@ -326,21 +324,81 @@ class ModelErrorAccumulator:
         }
 
 
-@njit(cache=True)
+LANES = 64  # samples evaluated side by side (SIMD lanes of the compiled loops)
+
+
+@njit(cache=True, error_model="numpy")
+def _einsum_lanes(X, a, w, out, even, odd):  # pragma: no cover - compiled
+    """Per lane t < ``w``: ``sum_j X[j, t] a[j, t]`` in :func:`~inertia_study.analysis.coupling.sums.einsum_sum`'s order."""
+    n = X.shape[0]
+    even[:w] = 0.0
+    odd[:w] = 0.0
+    j = 0
+    while n - j >= 8:
+        for q in range(3, -1, -1):
+            for t in range(w):
+                even[t] += X[j + 2 * q, t] * a[j + 2 * q, t]
+                odd[t] += X[j + 2 * q + 1, t] * a[j + 2 * q + 1, t]
+        j += 8
+    while j < n:
+        if j + 1 < n:
+            for t in range(w):
+                even[t] += X[j, t] * a[j, t]
+                odd[t] += X[j + 1, t] * a[j + 1, t]
+        else:
+            for t in range(w):
+                even[t] += X[j, t] * a[j, t]
+                odd[t] += 0.0
+        j += 2
+    for t in range(w):
+        out[t] = (even[t] + odd[t]) + 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _cholesky_lanes(A, w, L, ok, s):  # pragma: no cover - compiled
+    """Per lane t < ``w``: whether ``A[:, :, t]`` is positive definite, the arithmetic of
+    :func:`~inertia_study.analysis.coupling.definite.cholesky_ok` (a failed lane runs on in NaN)."""
+    n = A.shape[0]
+    ok[:w] = True
+    for j in range(n):
+        for t in range(w):
+            s[t] = A[j, j, t]
+        for k in range(j):
+            for t in range(w):
+                s[t] -= L[j, k, t] * L[j, k, t]
+        for t in range(w):
+            ok[t] = ok[t] and s[t] > 0.0
+            L[j, j, t] = np.sqrt(s[t])
+        for i in range(j + 1, n):
+            for t in range(w):
+                s[t] = A[i, j, t]
+            for k in range(j):
+                for t in range(w):
+                    s[t] -= L[i, k, t] * L[j, k, t]
+            for t in range(w):
+                L[i, j, t] = s[t] / L[j, j, t]
+
+
+@njit(cache=True, error_model="numpy")
 def _add_errors(H, a, start, kinds, masks, constants, sumsq, peak, peak_at, failures, first):  # pragma: no cover
     """:meth:`ModelErrorAccumulator.add`: every model's error and definiteness on a chunk ``H`` ``(k, n, n)``.
 
     Sums in the order of ``einsum("kij,kj->ki", H_s, a) - einsum("kij,kj->ki", H, a)`` and of
     the chunk's ``einsum("ki,ki->i", e, e)`` (:mod:`~inertia_study.analysis.coupling.sums`),
-    so the errors are those of the numpy expressions.
+    so the errors are those of the numpy expressions. :data:`LANES` samples at a time, laid
+    out sample-last so every step runs on all of them at once.
     """
     samples, n = H.shape[0], H.shape[1]
     models = kinds.shape[0]
-    tau = np.empty(n)
-    e = np.empty(n)
-    p = np.empty(n)
-    A = np.empty((n, n))
-    L = np.empty((n, n))
+    X = np.empty((n, n, LANES))
+    A = np.empty((n, n, LANES))
+    L = np.empty((n, n, LANES))
+    acc = np.empty((n, LANES))
+    tau = np.empty((n, LANES))
+    e = np.empty((n, LANES))
+    even = np.empty(LANES)
+    odd = np.empty(LANES)
+    ok = np.empty(LANES, dtype=np.bool_)
     squares = np.zeros((models, n))
     constant_ok = np.empty(models, dtype=np.bool_)
     for m in range(models):
@@ -348,43 +406,53 @@ def _add_errors(H, a, start, kinds, masks, constants, sumsq, peak, peak_at, fail
         for i in range(n):
             if not constants[m, i] > 0:
                 constant_ok[m] = False
-    for t in range(samples):
+    for b in range(0, samples, LANES):
+        w = min(LANES, samples - b)
+        for t in range(w):
+            for i in range(n):
+                acc[i, t] = a[b + t, i]
+                for j in range(n):
+                    X[i, j, t] = H[b + t, i, j]
         for i in range(n):
-            for j in range(n):
-                p[j] = H[t, i, j] * a[t, j]
-            tau[i] = einsum_sum(p, n)
+            _einsum_lanes(X[i], acc, w, tau[i], even, odd)
         for m in range(models):
             kind = kinds[m]
-            ok = True
             if kind == FULL:
-                ok = cholesky_ok(H[t], L)
-                for i in range(n):
-                    e[i] = 0.0
+                _cholesky_lanes(X, w, L, ok, even)
+                e[:, :w] = 0.0
             elif kind == DIAGONAL:
+                ok[:w] = True
                 for i in range(n):
-                    e[i] = H[t, i, i] * a[t, i] - tau[i]
-                    if not H[t, i, i] > 0:
-                        ok = False
+                    for t in range(w):
+                        e[i, t] = X[i, i, t] * acc[i, t] - tau[i, t]
+                        ok[t] = ok[t] and X[i, i, t] > 0
             elif kind == CONSTANT:
-                ok = constant_ok[m]
+                ok[:w] = constant_ok[m]
                 for i in range(n):
-                    e[i] = constants[m, i] * a[t, i] - tau[i]
+                    for t in range(w):
+                        e[i, t] = constants[m, i] * acc[i, t] - tau[i, t]
             else:
                 for i in range(n):
                     for j in range(n):
-                        A[i, j] = H[t, i, j] * (1.0 if masks[m, i, j] else 0.0)  # H * mask: a dropped term is +-0
-                        p[j] = A[i, j] * a[t, j]
-                    e[i] = einsum_sum(p, n) - tau[i]
-                ok = cholesky_ok(A, L)
-            for i in range(n):
-                squares[m, i] += e[i] * e[i]
-                if abs(e[i]) > peak[m, i]:
-                    peak[m, i] = abs(e[i])
-                    peak_at[m, i] = start + t
-            if not ok:
-                failures[m] += 1
-                if first[m] < 0:
-                    first[m] = start + t
+                        keep = 1.0 if masks[m, i, j] else 0.0  # H * mask: a dropped term is +-0
+                        for t in range(w):
+                            A[i, j, t] = X[i, j, t] * keep
+                for i in range(n):
+                    _einsum_lanes(A[i], acc, w, e[i], even, odd)
+                    for t in range(w):
+                        e[i, t] -= tau[i, t]
+                _cholesky_lanes(A, w, L, ok, even)
+            for t in range(w):
+                for i in range(n):
+                    v = e[i, t]
+                    squares[m, i] += v * v
+                    if abs(v) > peak[m, i]:
+                        peak[m, i] = abs(v)
+                        peak_at[m, i] = start + b + t
+                if not ok[t]:
+                    failures[m] += 1
+                    if first[m] < 0:
+                        first[m] = start + b + t
     for m in range(models):
         for i in range(n):
             sumsq[m, i] += squares[m, i]
