@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from inertia_study.analysis.statistics import update_extreme
 from inertia_study.dynamics.backends import DEFAULT_METHOD
@@ -50,14 +51,38 @@ class SeriesAccumulator:
         self.sumsq = np.zeros(n)
 
     def add(self, samples: slice, x: np.ndarray) -> None:
-        """Fold in the chunk ``x`` ``(k, n)``, samples ``samples`` of the series."""
-        update_extreme(self.peak, self.argmax, np.abs(x), samples.start)
-        self.sumsq += np.einsum("ki,ki->i", x, x)
+        """Fold in the chunk ``x`` ``(k, n)``, samples ``samples`` of the series.
+
+        Compiled (:func:`_add_series`): the first sample of the largest ``|x_i|`` as
+        :func:`~inertia_study.analysis.statistics.update_extreme` keeps it, and the chunk's
+        squares summed in sample order as ``einsum("ki,ki->i")`` sums them.
+        """
+        if len(x) and x.ndim == 2 and x.shape[1] > 1:
+            _add_series(np.ascontiguousarray(x, dtype=np.float64), samples.start, self.peak, self.argmax, self.sumsq)
+        else:  # a single axis: einsum's vector kernel sums in another order
+            update_extreme(self.peak, self.argmax, np.abs(x), samples.start)
+            self.sumsq += np.einsum("ki,ki->i", x, x)
         self.count += len(x)
 
     def result(self) -> SeriesStats:
         """The statistics of every sample added so far."""
         return SeriesStats(peak=self.peak.copy(), argmax=self.argmax.copy(), rms=np.sqrt(self.sumsq / self.count))
+
+
+@njit(cache=True)
+def _add_series(x, start, peak, argmax, sumsq):  # pragma: no cover - compiled
+    """:meth:`SeriesAccumulator.add` on a chunk ``x`` ``(k, n)``."""
+    k, n = x.shape
+    squares = np.zeros(n)
+    for t in range(k):
+        for i in range(n):
+            v = x[t, i]
+            squares[i] += v * v
+            if abs(v) > peak[i]:
+                peak[i] = abs(v)
+                argmax[i] = start + t
+    for i in range(n):
+        sumsq[i] += squares[i]
 
 
 @dataclass(frozen=True)

@@ -356,8 +356,11 @@ def _einsum_lanes(X, a, w, out, even, odd):  # pragma: no cover - compiled
 
 @njit(cache=True, error_model="numpy")
 def _cholesky_lanes(A, w, L, ok, s):  # pragma: no cover - compiled
-    """Per lane t < ``w``: whether ``A[:, :, t]`` is positive definite, the arithmetic of
-    :func:`~inertia_study.analysis.coupling.definite.cholesky_ok` (a failed lane runs on in NaN)."""
+    """Per lane t < ``w``: whether ``A[:, :, t]`` is positive definite (``L``, ``s``: scratch).
+
+    The arithmetic of :func:`~inertia_study.analysis.coupling.definite.cholesky_ok`, lane by
+    lane; a lane that fails runs on in NaN and stays failed.
+    """
     n = A.shape[0]
     ok[:w] = True
     for j in range(n):
