@@ -8,6 +8,10 @@ with the peak resident memory, beside the plain statistics study and a Python lo
 ``pin.crba`` on the same samples, run in the same process: the target is a coupling study
 at least as fast per sample as the statistics pass (ratio >= 1 to ``study_inertia``). The
 trajectory is generated in memory (smooth sinusoids with exact derivatives).
+
+A fourth line, ``H and joint torques``, is one pass computing H and the torques (RNEA) with
+their statistics, work the coupling study contains on top of a second H pass: it bounds what
+the study's own accumulators can still win.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import numpy as np
 
 from inertia_study.analysis.coupling.study import study_coupling
 from inertia_study.analysis.statistics import study_inertia
+from inertia_study.analysis.torques import study_torques
 from inertia_study.io.readers.robots import load_robot
 from inertia_study.trajectory.trajectory import Trajectory
 
@@ -71,6 +76,7 @@ def main() -> None:
     print(f"{'start':<40} {'':>22}  {'':>10}  peak RSS {peak_rss_mb():7.0f} MB")
     _, loop = timed("reference: Python loop over pin.crba", samples, lambda: pin_loop(robot, trajectory.q))
     _, stats = timed("statistics study (study_inertia)", samples, lambda: study_inertia(robot, trajectory))
+    timed("H and joint torques (one pass)", samples, lambda: study_torques(robot, trajectory))
     study, coupling = timed("coupling study (2 passes, 5 models)", samples, lambda: study_coupling(robot, trajectory))
     print(f"coupling study: {loop / coupling:.2f}x the pin.crba loop, {stats / coupling:.2f}x the statistics study "
           f"(target >= 1); statistics study {loop / stats:.2f}x the loop")
