@@ -17,14 +17,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from inertia_study.analysis.coupling.definite import positive_definite
 from inertia_study.analysis.coupling.metrics import ThresholdError
-from inertia_study.analysis.statistics import update_extreme
 from inertia_study.errors import InertiaStudyError
 
 NOMINALS = ("mean", "max", "min")
 BUDGET_METRICS = ("max", "rms")
+FULL, DIAGONAL, CONSTANT, MASKED = 0, 1, 2, 3  # how the compiled accumulator evaluates a model
 
 
 class PartitionError(InertiaStudyError, ValueError):
@@ -259,39 +259,43 @@ class ModelErrorAccumulator:
         self.max = np.zeros((len(models), n))
         self.argmax = np.zeros((len(models), n), dtype=np.int64)
         self.failures = np.zeros(len(models), dtype=np.int64)
-        self.first = [None] * len(models)
+        self.first: list[int | None] = [None] * len(models)
+        self.kinds = np.array([self._kind(m) for m in self.models], dtype=np.int64)
+        self.masks = np.array([m.mask for m in self.models], dtype=np.bool_).reshape(len(models), n, n)
+        self.constants = np.array([np.zeros(n) if m.constant is None else m.constant for m in self.models],
+                                  dtype=np.float64).reshape(len(models), n)
 
     def add(self, samples: slice, H: np.ndarray) -> None:
-        """Accumulate one chunk ``H`` ``(k, n, n)`` (link side) for ``samples``."""
-        a = self.qdd[samples]
-        tau = np.einsum("kij,kj->ki", H, a)
-        for m, simplified in enumerate(self.models):
-            e, ok = self._error(simplified, H, a, tau)
-            self._add_error(m, samples.start, e)
-            bad = np.flatnonzero(~ok)
-            self.failures[m] += bad.size
-            if bad.size and self.first[m] is None:
-                self.first[m] = int(bad[0]) + samples.start
+        """Accumulate one chunk ``H`` ``(k, n, n)`` (link side) for ``samples``.
+
+        One compiled pass over the chunk for every model (:func:`_add_errors`), without
+        building ``H_s``: ``e = H_s qdd - H qdd`` per sample and model, its running sum of
+        squares and first largest ``|e_i|``, and the definiteness of ``H_s`` (Cholesky).
+        """
+        if len(H) == 0:
+            return
+        first = np.array([-1 if f is None else f for f in self.first], dtype=np.int64)
+        _add_errors(np.ascontiguousarray(H, dtype=np.float64), np.ascontiguousarray(self.qdd[samples], dtype=np.float64),
+                    samples.start, self.kinds, self.masks, self.constants, self.sumsq, self.max, self.argmax,
+                    self.failures, first)
+        self.first = [None if f < 0 else int(f) for f in first]
         self.count += len(H)
 
     @staticmethod
-    def _error(simplified: SimplifiedModel, H: np.ndarray, a: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(H_s a - H a, H_s positive definite)`` per sample, without building ``H_s`` where its form allows.
+    def _kind(simplified: SimplifiedModel) -> int:
+        """How :func:`_add_errors` evaluates a model, without building ``H_s`` where its form allows.
 
         The same numbers as ``einsum(H_s, a) - tau``: a diagonal ``H_s`` times ``a`` is
         ``diag(H_s) * a`` exactly (the other terms of each sum are zeros); ``H_s = H`` gives
         zero; a constant diagonal is positive definite at every sample or at none.
         """
         if simplified.constant is not None:
-            ok = np.full(len(H), bool(np.all(simplified.constant > 0)))
-            return simplified.constant * a - tau, ok
+            return CONSTANT
         if simplified.diagonal:
-            diagonal = np.diagonal(H, axis1=1, axis2=2)
-            return diagonal * a - tau, np.asarray((diagonal > 0).all(axis=1))
+            return DIAGONAL
         if simplified.mask.all():
-            return np.zeros_like(tau), positive_definite(H)
-        Hs = simplified.apply(H)
-        return np.einsum("kij,kj->ki", Hs, a) - tau, positive_definite(Hs)
+            return FULL
+        return MASKED
 
     def merge(self, other: ModelErrorAccumulator) -> None:
         """Fold in ``other``, the accumulator of the samples that follow these (another range)."""
@@ -306,10 +310,6 @@ class ModelErrorAccumulator:
     def __getstate__(self) -> dict:
         return {**self.__dict__, "qdd": None}  # shipped between processes without the trajectory
 
-    def _add_error(self, m: int, start: int, e: np.ndarray) -> None:
-        self.sumsq[m] += np.einsum("ki,ki->i", e, e)
-        update_extreme(self.max[m], self.argmax[m], np.abs(e), start)
-
     def result(self) -> dict[str, ModelErrors]:
         """Errors by model name."""
         return {
@@ -322,6 +322,143 @@ class ModelErrorAccumulator:
             )
             for m, simplified in enumerate(self.models)
         }
+
+
+LANES = 64  # samples evaluated side by side (SIMD lanes of the compiled loops)
+
+
+@njit(cache=True, error_model="numpy")
+def _einsum_lanes(X, a, w, out, even, odd):  # pragma: no cover - compiled
+    """Per lane t < ``w``: ``sum_j X[j, t] a[j, t]`` in :func:`~inertia_study.analysis.coupling.sums.einsum_sum`'s order."""
+    n = X.shape[0]
+    even[:w] = 0.0
+    odd[:w] = 0.0
+    j = 0
+    while n - j >= 8:
+        for q in range(3, -1, -1):
+            for t in range(w):
+                even[t] += X[j + 2 * q, t] * a[j + 2 * q, t]
+                odd[t] += X[j + 2 * q + 1, t] * a[j + 2 * q + 1, t]
+        j += 8
+    while j < n:
+        if j + 1 < n:
+            for t in range(w):
+                even[t] += X[j, t] * a[j, t]
+                odd[t] += X[j + 1, t] * a[j + 1, t]
+        else:
+            for t in range(w):
+                even[t] += X[j, t] * a[j, t]
+                odd[t] += 0.0
+        j += 2
+    for t in range(w):
+        out[t] = (even[t] + odd[t]) + 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _cholesky_lanes(A, w, L, ok, s):  # pragma: no cover - compiled
+    """Per lane t < ``w``: whether ``A[:, :, t]`` is positive definite (``L``, ``s``: scratch).
+
+    The arithmetic of :func:`~inertia_study.analysis.coupling.definite.cholesky_ok`, lane by
+    lane; a lane that fails runs on in NaN and stays failed.
+    """
+    n = A.shape[0]
+    ok[:w] = True
+    for j in range(n):
+        for t in range(w):
+            s[t] = A[j, j, t]
+        for k in range(j):
+            for t in range(w):
+                s[t] -= L[j, k, t] * L[j, k, t]
+        for t in range(w):
+            ok[t] = ok[t] and s[t] > 0.0
+            L[j, j, t] = np.sqrt(s[t])
+        for i in range(j + 1, n):
+            for t in range(w):
+                s[t] = A[i, j, t]
+            for k in range(j):
+                for t in range(w):
+                    s[t] -= L[i, k, t] * L[j, k, t]
+            for t in range(w):
+                L[i, j, t] = s[t] / L[j, j, t]
+
+
+@njit(cache=True, error_model="numpy")
+def _add_errors(H, a, start, kinds, masks, constants, sumsq, peak, peak_at, failures, first):  # pragma: no cover
+    """:meth:`ModelErrorAccumulator.add`: every model's error and definiteness on a chunk ``H`` ``(k, n, n)``.
+
+    Sums in the order of ``einsum("kij,kj->ki", H_s, a) - einsum("kij,kj->ki", H, a)`` and of
+    the chunk's ``einsum("ki,ki->i", e, e)`` (:mod:`~inertia_study.analysis.coupling.sums`),
+    so the errors are those of the numpy expressions. :data:`LANES` samples at a time, laid
+    out sample-last so every step runs on all of them at once.
+    """
+    samples, n = H.shape[0], H.shape[1]
+    models = kinds.shape[0]
+    X = np.empty((n, n, LANES))
+    A = np.empty((n, n, LANES))
+    L = np.empty((n, n, LANES))
+    acc = np.empty((n, LANES))
+    tau = np.empty((n, LANES))
+    e = np.empty((n, LANES))
+    even = np.empty(LANES)
+    odd = np.empty(LANES)
+    ok = np.empty(LANES, dtype=np.bool_)
+    squares = np.zeros((models, n))
+    constant_ok = np.empty(models, dtype=np.bool_)
+    for m in range(models):
+        constant_ok[m] = True
+        for i in range(n):
+            if not constants[m, i] > 0:
+                constant_ok[m] = False
+    for b in range(0, samples, LANES):
+        w = min(LANES, samples - b)
+        for t in range(w):
+            for i in range(n):
+                acc[i, t] = a[b + t, i]
+                for j in range(n):
+                    X[i, j, t] = H[b + t, i, j]
+        for i in range(n):
+            _einsum_lanes(X[i], acc, w, tau[i], even, odd)
+        for m in range(models):
+            kind = kinds[m]
+            if kind == FULL:
+                _cholesky_lanes(X, w, L, ok, even)
+                e[:, :w] = 0.0
+            elif kind == DIAGONAL:
+                ok[:w] = True
+                for i in range(n):
+                    for t in range(w):
+                        e[i, t] = X[i, i, t] * acc[i, t] - tau[i, t]
+                        ok[t] = ok[t] and X[i, i, t] > 0
+            elif kind == CONSTANT:
+                ok[:w] = constant_ok[m]
+                for i in range(n):
+                    for t in range(w):
+                        e[i, t] = constants[m, i] * acc[i, t] - tau[i, t]
+            else:
+                for i in range(n):
+                    for j in range(n):
+                        keep = 1.0 if masks[m, i, j] else 0.0  # H * mask: a dropped term is +-0
+                        for t in range(w):
+                            A[i, j, t] = X[i, j, t] * keep
+                for i in range(n):
+                    _einsum_lanes(A[i], acc, w, e[i], even, odd)
+                    for t in range(w):
+                        e[i, t] -= tau[i, t]
+                _cholesky_lanes(A, w, L, ok, even)
+            for t in range(w):
+                for i in range(n):
+                    v = e[i, t]
+                    squares[m, i] += v * v
+                    if abs(v) > peak[m, i]:
+                        peak[m, i] = abs(v)
+                        peak_at[m, i] = start + b + t
+                if not ok[t]:
+                    failures[m] += 1
+                    if first[m] < 0:
+                        first[m] = start + b + t
+    for m in range(models):
+        for i in range(n):
+            sumsq[m, i] += squares[m, i]
 
 
 def meets_budget(errors: ModelErrors, reference: np.ndarray, budget: float, *, metric: str = "max") -> bool:
