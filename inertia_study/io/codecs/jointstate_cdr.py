@@ -161,56 +161,112 @@ def parse_layout(payload: bytes, context: str = "") -> Layout:
     )
 
 
-def gather(buffer: np.ndarray, offsets: np.ndarray, start: int, count: int, dtype: str, *, view: bool = False) -> np.ndarray:
+def spacing(offsets: np.ndarray) -> int | None:
+    """The step between ``offsets`` when they are equally spaced and increasing (at least two), else None."""
+    if len(offsets) < 2:
+        return None
+    step = int(offsets[1] - offsets[0])
+    if step > 0 and offsets[-1] - offsets[0] == step * (len(offsets) - 1) and np.all(np.diff(offsets) == step):
+        return step
+    return None
+
+
+def byte_rows(buffer: np.ndarray, offsets: np.ndarray, start: int, size: int, *, step: int | None = None) -> tuple[
+        np.ndarray, bool]:
+    """The ``size`` bytes at ``offsets + start`` of ``buffer``: ``(m, size)`` uint8, and whether it is a view.
+
+    Equally spaced offsets (consecutive records of one size, the usual case; ``step`` says
+    so when the caller knows it) give a read-only strided view of the buffer; others (records
+    of several sizes interleaved) a copy, taken from a view of every ``size``-byte window
+    of the buffer as one opaque item: one row copy per offset. Raises IndexError past the end.
+    """
+    m = len(offsets)
+    if size == 0:
+        return np.zeros((m, 0), np.uint8), False
+    if step is None and m > 1:
+        step = spacing(offsets)
+    if step is not None and m > 1:
+        first = int(offsets[0]) + start
+        if first >= 0 and first + step * (m - 1) + size <= len(buffer):
+            rows = np.ndarray(shape=(m, size), dtype=np.uint8, buffer=buffer, offset=first, strides=(step, 1))
+            rows.flags.writeable = False
+            return rows, True
+    return windows(buffer, start, size)[offsets].view(np.uint8).reshape(m, size), False
+
+
+def windows(buffer: np.ndarray, start: int, size: int) -> np.ndarray:
+    """Every ``size``-byte window of ``buffer[start:]`` as one opaque item ``(len - start - size + 1,)``, a view."""
+    n = max(len(buffer) - start - size + 1, 0)
+    if n == 0:
+        return np.empty(0, np.dtype((np.void, size)))
+    return np.ndarray(shape=(n,), dtype=np.dtype((np.void, size)), buffer=buffer, offset=start, strides=(1,))
+
+
+def gather(buffer: np.ndarray, offsets: np.ndarray, start: int, count: int, dtype: str, *, view: bool = False,
+           step: int | None = None) -> np.ndarray:
     """``count`` values of ``dtype`` at ``offsets + start`` of a byte ``buffer``: ``(m, count)``.
 
-    With ``view`` (bytes only, ``dtype`` ``"u1"``) equally spaced offsets give a read-only
-    strided view of ``buffer`` instead of a copy: for comparisons, not for keeping.
-
-    Equally spaced offsets (consecutive records of one size, the usual case) are read
-    through a strided view of the buffer; others (records of several sizes interleaved) by
-    indexing a view of every ``size``-byte window of the buffer, one row copy per offset.
+    The bytes come from :func:`byte_rows` and are read as numbers through a typed view
+    (numpy reads unaligned numbers), copied once, never byte by byte; one value per offset
+    through a one-dimensional view (numpy's loops then run along the offsets, not along each
+    row's few bytes). With ``view``, equally spaced offsets give the read-only strided view
+    instead of a copy: for comparisons, not for keeping. ``step``: the offsets are known to
+    be equally spaced by it.
     """
-    size = np.dtype(dtype).itemsize * count
-    m = len(offsets)
-    if m > 1:
-        step = int(offsets[1] - offsets[0])
-        first = int(offsets[0]) + start
-        fits = first + step * (m - 1) + size <= len(buffer)
-        if step > 0 and fits and offsets[-1] - offsets[0] == step * (m - 1) and np.all(np.diff(offsets) == step):
-            rows = np.lib.stride_tricks.as_strided(buffer[first:], shape=(m, size), strides=(step, 1), writeable=False)
-            if view and dtype == "u1":
-                return rows
-            return np.ascontiguousarray(rows).view(dtype).reshape(m, count)
-    windows = np.lib.stride_tricks.as_strided(buffer[start:], shape=(max(len(buffer) - start - size + 1, 0), size),
-                                              strides=(buffer.strides[0], buffer.strides[0]), writeable=False)
-    return windows[offsets].view(dtype).reshape(m, count)  # raises IndexError past the end
+    rows, is_view = byte_rows(buffer, offsets, start, np.dtype(dtype).itemsize * count, step=step)
+    values = rows.view(dtype)
+    if not is_view or view:
+        return values
+    if count == 1:
+        return values[:, 0].copy()[:, None]
+    return values.copy()
 
 
-def matches(buffer: np.ndarray, offsets: np.ndarray, layout: Layout) -> np.ndarray:
+def same_bytes(buffer: np.ndarray, offsets: np.ndarray, start: int, expected: bytes, *,
+               step: int | None = None) -> np.ndarray:
+    """Whether the bytes at ``offsets + start`` of ``buffer`` equal ``expected``: ``(m,)``.
+
+    Up to eight bytes are one number per offset; more are compared eight bytes at a time
+    (then the rest), row by row only when some differ.
+    """
+    size = len(expected)
+    if size in (1, 2, 4, 8):
+        dtype = f"<u{size}"
+        return gather(buffer, offsets, start, 1, dtype, view=True, step=step)[:, 0] == np.frombuffer(expected, dtype)[0]
+    rows, _ = byte_rows(buffer, offsets, start, size, step=step)
+    words = size // 8
+    key = np.frombuffer(expected, np.uint8)
+    parts = [rows[:, 8 * words:] == key[8 * words:]]
+    if words:
+        parts.append(rows[:, :8 * words].view("<u8") == key[:8 * words].view("<u8"))
+    if all(part.all() for part in parts):
+        return np.ones(len(offsets), dtype=bool)
+    return np.logical_and.reduce([part.all(axis=1) for part in parts])
+
+
+def matches(buffer: np.ndarray, offsets: np.ndarray, layout: Layout, *, step: int | None = None) -> np.ndarray:
     """Which payloads at ``offsets`` (all of ``layout.length`` bytes) share ``layout``: ``(m,)``."""
-    key = np.frombuffer(layout.key, np.uint8)
-    head = gather(buffer, offsets, 0, 4, "u1", view=True)
-    ok = np.all(head == key[:4], axis=1)
+    ok = same_bytes(buffer, offsets, 0, layout.key[:4], step=step)
     if layout.names_end > 12:
-        ok &= np.all(gather(buffer, offsets, 12, layout.names_end - 12, "u1", view=True) == key[4:], axis=1)
+        ok &= same_bytes(buffer, offsets, 12, layout.key[4:], step=step)
     for at, count in layout.counts:
-        ok &= gather(buffer, offsets, at, 1, "<u4")[:, 0] == count
+        ok &= gather(buffer, offsets, at, 1, "<u4", step=step)[:, 0] == count
     return ok
 
 
-def decode(buffer: np.ndarray, offsets: np.ndarray, layout: Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """Decode the payloads at ``offsets`` in ``buffer`` that share ``layout``.
+def decode(buffer: np.ndarray, offsets: np.ndarray, layout: Layout, *, step: int | None = None) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray | None]:
+    """Decode the payloads at ``offsets`` in ``buffer`` that share ``layout`` (``step``: see :func:`gather`).
 
     Returns:
         header stamps [ns] ``(m,)``, positions ``(m, k)``, velocities ``(m, k)`` or ``None``.
 
     """
     k = len(layout.names)
-    sec = gather(buffer, offsets, 4, 1, "<i4")[:, 0].astype(np.int64)
-    nanosec = gather(buffer, offsets, 8, 1, "<u4")[:, 0].astype(np.int64)
-    position = gather(buffer, offsets, layout.position, k, "<f8")
-    velocity = gather(buffer, offsets, layout.velocity, k, "<f8") if layout.velocity is not None else None
+    sec = gather(buffer, offsets, 4, 1, "<i4", step=step)[:, 0].astype(np.int64)
+    nanosec = gather(buffer, offsets, 8, 1, "<u4", step=step)[:, 0].astype(np.int64)
+    position = gather(buffer, offsets, layout.position, k, "<f8", step=step)
+    velocity = gather(buffer, offsets, layout.velocity, k, "<f8", step=step) if layout.velocity is not None else None
     return sec * NS + nanosec, position, velocity
 
 

@@ -103,10 +103,13 @@ def message_header_dtype(offset: int) -> dict[str, tuple[str, int]]:
     }
 
 
-def message_field(buffer: np.ndarray, starts: np.ndarray, name: str) -> np.ndarray:
-    """The header field ``name`` of the Message records at byte offsets ``starts`` of ``buffer``: ``(m,)``."""
+def message_field(buffer: np.ndarray, starts: np.ndarray, name: str, *, step: int | None = None) -> np.ndarray:
+    """The header field ``name`` of the Message records at byte offsets ``starts`` of ``buffer``: ``(m,)``.
+
+    ``step``: the records are known to be equally spaced by it (see ``jointstate_cdr.gather``).
+    """
     dtype, offset = message_header_dtype(0)[name]
-    return gather(buffer, starts, offset, 1, dtype)[:, 0]
+    return gather(buffer, starts, offset, 1, dtype, step=step)[:, 0]
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,15 @@ from pathlib import Path
 import numpy as np
 
 from inertia_study.errors import TrajectoryError
-from inertia_study.io.codecs.jointstate_cdr import JOINT_STATE, Layout, decode, gather, matches, parse_layout
+from inertia_study.io.codecs.jointstate_cdr import (
+    JOINT_STATE,
+    Layout,
+    decode,
+    gather,
+    matches,
+    parse_layout,
+    spacing,
+)
 from inertia_study.io.codecs.mcap_records import (
     MAGIC,
     MESSAGE_HEADER,
@@ -43,8 +51,35 @@ class _Topic:
     layouts: list[Layout] = field(default_factory=list)
     parts: dict[int, dict[str, list]] = field(default_factory=dict)  # layout -> field -> arrays per batch
     count: int = 0
-    pending: dict[int, list[np.ndarray]] = field(default_factory=dict)  # record length -> rows, not decoded yet
+    pending: dict[int, _Rows] = field(default_factory=dict)  # record length -> its records not decoded yet (this batch)
     pending_count: int = 0
+    stores: dict[int, _Rows] = field(default_factory=dict)  # record length -> rows kept from batch to batch
+
+
+class _Rows:
+    """Records of one size copied out of their chunks, in rows that are kept and refilled from batch to batch.
+
+    A fresh array per batch would cost a page fault every 4 kB, more than the copy itself.
+    """
+
+    def __init__(self, size: int) -> None:
+        self.size, self.count = size, 0
+        self.rows = np.empty((0, size), np.uint8)
+
+    def append(self, records: np.ndarray) -> None:
+        """Add ``(m, size)`` records."""
+        end = self.count + len(records)
+        if end > len(self.rows):
+            grown = np.empty((max(end, 2 * len(self.rows)), self.size), np.uint8)
+            grown[:self.count] = self.rows[:self.count]
+            self.rows = grown
+        self.rows[self.count:end] = records
+        self.count = end
+
+    def take(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(bytes, record starts in them)`` of the records held, which are then forgotten (the rows stay)."""
+        count, self.count = self.count, 0
+        return self.rows[:count].reshape(-1), self.size * np.arange(count, dtype=np.int64)
 
 
 class _Scanner:
@@ -74,8 +109,9 @@ class _Scanner:
         """Decode the records of the topics read; other channels are skipped on their channel id.
 
         Many evenly spaced records (a topic alone) are decoded where they lie; others (a topic
-        interleaved with others) are copied out as rows and decoded once :data:`BATCH` are
-        pending, so that the per-call cost of decoding is spread over many chunks.
+        interleaved with others) are copied out as rows (one copy per record), grouped by record
+        size, and decoded together once :data:`BATCH` are pending, so that the per-call cost of
+        decoding is spread over many chunks.
         """
         if not starts.size:
             return
@@ -90,35 +126,40 @@ class _Scanner:
                 self.flush(topic)  # what is pending comes first
                 self._decode(topic, buffer, starts_, lengths_)  # a run of one topic: decoded where it lies
                 continue
-            for length, rows in record_rows(buffer, starts_, lengths_):
-                topic.pending.setdefault(length, []).append(rows)
-                topic.pending_count += len(rows)
+            for length, at in by_length(starts_, lengths_):
+                if length not in topic.pending:
+                    topic.pending[length] = topic.stores.setdefault(length, _Rows(RECORD_HEADER + length))
+                topic.pending[length].append(record_rows(buffer, at, length))
+                topic.pending_count += len(at)
             if topic.pending_count >= BATCH:
                 self.flush(topic)
 
     def flush(self, topic: _Topic | None = None) -> None:
-        """Decode the pending records of ``topic`` (default: of every topic)."""
+        """Decode the pending records of ``topic`` (default: of every topic), one record size after the other."""
         for one in [topic] if topic is not None else list(self.topics.values()):
-            for length, parts in one.pending.items():
-                rows = np.concatenate(parts) if len(parts) > 1 else parts[0]
-                parts.clear()
-                size = rows.shape[1]
-                self._decode(one, rows.reshape(-1), size * np.arange(len(rows), dtype=np.int64),
-                             np.full(len(rows), length, np.int64))
+            for length, rows in one.pending.items():
+                records, at = rows.take()
+                self._decode(one, records, at, np.full(len(at), length, np.int64), step=RECORD_HEADER + length)
+            one.stores = {length: one.stores[length] for length in one.pending}  # rows of sizes gone are let go
             one.pending.clear()
             one.pending_count = 0
 
-    def _decode(self, topic: _Topic, buffer: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> None:
-        log = message_field(buffer, starts, "log_time").astype(np.int64)
+    def _decode(self, topic: _Topic, buffer: np.ndarray, starts: np.ndarray, lengths: np.ndarray, *,
+                step: int | None = None) -> None:
+        """Decode the records at ``starts`` (``step``: known to be equally spaced by it)."""
+        step = step or spacing(starts)  # found once: every field of equally spaced records is then read through a view
+        log = message_field(buffer, starts, "log_time", step=step).astype(np.int64)
         offsets, sizes = starts + MESSAGE_HEADER, lengths - (MESSAGE_HEADER - RECORD_HEADER)
         todo = np.ones(len(starts), dtype=bool)
         while todo.any():
             first = int(np.flatnonzero(todo)[0])
             layout = self._layout(topic, buffer, offsets[first], int(sizes[first]), log[first])
             same = todo & (sizes == layout.length)
-            same[same] = matches(buffer, offsets[same], layout)
+            candidates, known = _subset(offsets, same, step)
+            same[same] = matches(buffer, candidates, layout, step=known)
             same[first] = True  # its own layout, by construction
-            header, position, velocity = decode(buffer, offsets[same], layout)
+            picked, known = _subset(offsets, same, step)
+            header, position, velocity = decode(buffer, picked, layout, step=known)
             parts = topic.parts.setdefault(topic.layouts.index(layout), {k: [] for k in _FIELDS})
             for key, values in zip(_FIELDS, (header, log[same], position, velocity)):
                 parts[key].append(values)
@@ -136,7 +177,7 @@ class _Scanner:
         return layout
 
 
-BATCH = 1 << 16  # messages of a topic collected (as rows of record bytes) before they are decoded together
+BATCH = 1 << 16  # messages of a topic collected (as rows of record bytes) before they are decoded
 
 
 def evenly_spaced(starts: np.ndarray, lengths: np.ndarray) -> bool:
@@ -144,17 +185,25 @@ def evenly_spaced(starts: np.ndarray, lengths: np.ndarray) -> bool:
     return bool(np.all(lengths == lengths[0]) and np.all(np.diff(starts) == starts[1] - starts[0]))
 
 
-def record_rows(buffer: np.ndarray, starts: np.ndarray, lengths: np.ndarray):
-    """``(record length, rows)`` for each record size: the records at ``starts`` copied into ``(m, size)`` rows.
+def _subset(offsets: np.ndarray, pick: np.ndarray, step: int | None) -> tuple[np.ndarray, int | None]:
+    """``offsets[pick]`` and their step: the same ``step`` when every offset is picked, else unknown."""
+    if pick.all():
+        return offsets, step
+    return offsets[pick], None
 
-    One gather per size (a strided copy when the records are evenly spaced, as in a topic
-    alone); the decoder then reads every field of a batch of many chunks through strided
-    views, so its cost per chunk does not depend on what other topics lie between.
-    """
-    sizes = [int(lengths[0])] if np.all(lengths == lengths[0]) else np.unique(lengths).tolist()
-    for length in sizes:
-        at = starts if len(sizes) == 1 else starts[lengths == length]
-        yield length, gather(buffer, at, 0, RECORD_HEADER + length, "u1")
+
+def by_length(starts: np.ndarray, lengths: np.ndarray):
+    """``(record length, starts)`` for each record size among the records at ``starts``, sizes ascending."""
+    if np.all(lengths == lengths[0]):
+        yield int(lengths[0]), starts
+        return
+    for length in np.unique(lengths).tolist():
+        yield length, starts[lengths == length]
+
+
+def record_rows(buffer: np.ndarray, starts: np.ndarray, length: int) -> np.ndarray:
+    """The records of ``length`` at ``starts`` copied out: ``(m, RECORD_HEADER + length)`` bytes, one row copy each."""
+    return gather(buffer, starts, 0, RECORD_HEADER + length, "u1")
 
 
 def check_magic(path: Path) -> tuple[int, bool]:
