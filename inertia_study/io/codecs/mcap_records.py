@@ -328,6 +328,7 @@ UNREADABLE = (McapError, IncompleteChunk, CorruptRecord, struct.error, UnicodeDe
 _PARSED = (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.CHUNK, Opcode.MESSAGE, Opcode.DATA_END, Opcode.FOOTER)
 _BATCH = 65536  # unchunked files: message records handed over per batch
 MAX_CHUNK_BYTES = 1 << 31  # a chunk that claims more uncompressed bytes is refused, not allocated
+MAX_INDEX_BYTES = 1 << 28  # a MessageIndex record read to walk its chunk (a larger one is skipped unread)
 
 
 COMPILED_WALK_BYTES = 32 << 20  # files at least this large walk every chunk compiled (numba's start-up is then paid back)
@@ -357,7 +358,8 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
     compiled = size >= COMPILED_WALK_BYTES or "numba" in sys.modules
     done = LinearRead()
     pending: list[bytes] = []
-    queue: deque[tuple[int, int, Future | None]] = deque()  # (start, end, chunk being decompressed or None)
+    queue: deque[tuple[int, int, Future | None, list[bytes] | None]] = deque()  # (start, end, chunk, its indexes)
+    indexes: list[bytes] | None = None  # bodies of the MessageIndex records after the last chunk read
     position = done.good  # where the next record starts (done.good lags behind while chunks are queued)
     with ThreadPoolExecutor(max_workers=DECOMPRESS_THREADS, thread_name_prefix="mcap-read") as pool:
         try:
@@ -374,14 +376,20 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
                         done.stopped = (f"the record at byte {position} (opcode {opcode:#04x}) claims {length} "
                                         f"bytes, {end - size} more than the file has")
                     break
-                if opcode not in _PARSED:
+                if opcode == Opcode.MESSAGE_INDEX and indexes is not None and length <= MAX_INDEX_BYTES:
+                    indexes.append(handle.read(length))  # where the chunk's messages start: its walk needs no loop
+                    queue.append((position, end, None, None))
+                elif opcode not in _PARSED:
                     handle.seek(length, io.SEEK_CUR)
-                    queue.append((position, end, None))
+                    queue.append((position, end, None, None))
+                    indexes = None
                 elif opcode == Opcode.CHUNK:
-                    queue.append((position, end, pool.submit(_parse, opcode, handle.read(length))))
+                    indexes = []
+                    queue.append((position, end, pool.submit(_parse, opcode, handle.read(length)), indexes))
                     if len(queue) > _AHEAD and not _drain(queue, done, sink, source, keep=_AHEAD, compiled=compiled):
                         break
                 else:
+                    indexes = None
                     if not _drain(queue, done, sink, source, compiled=compiled) or not _record(opcode, head, handle.read(length),
                                                                             position, done, sink, pending):
                         break
@@ -390,7 +398,7 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
             else:
                 _drain(queue, done, sink, source, compiled=compiled)
         finally:
-            for _, _, future in queue:
+            for _, _, future, _ in queue:
                 if future is not None:
                     future.cancel()
     _hand_over(pending, sink)
@@ -400,10 +408,10 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
 def _drain(queue: deque, done: LinearRead, sink: RecordSink, source: str, *, keep: int = 0, compiled: bool) -> bool:
     """Walk queued chunks in order until ``keep`` are left; False once one is unreadable (the walk ends)."""
     while len(queue) > keep:
-        start, end, future = queue.popleft()
+        start, end, future, indexes = queue.popleft()
         if future is not None:
             try:
-                walk_chunk(future.result(), sink, compiled=compiled)
+                walk_chunk(future.result(), sink, compiled=compiled, indexes=indexes)
             except UnsupportedChunk as err:
                 raise TrajectoryError(f"{source}: the chunk at byte {start}: {err}") from None
             except TrajectoryError:
@@ -505,11 +513,11 @@ def decompress(chunk: Chunk) -> np.ndarray:
     return np.frombuffer(data, np.uint8)
 
 
-def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False) -> None:
+def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False, indexes: Sequence[bytes] = ()) -> None:
     """Walk the records of a decompressed chunk.
 
     The record boundaries come from :func:`record_boundaries` (``compiled``: the compiled
-    walk from the first record), whatever the mix of record
+    walk from the first record; ``indexes``: the chunk's MessageIndex records), whatever the mix of record
     sizes; schema and channel records are parsed by mcap and handed over first, then every
     message record in one vectorised batch. Records of other channels are handed over as
     offsets only: what the sink does not decode costs nothing more.
@@ -518,7 +526,7 @@ def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False) 
         CorruptRecord: a record's length runs past the chunk's end (nothing is handed over).
 
     """
-    opcodes, starts, lengths = record_boundaries(buffer, compiled=compiled)
+    opcodes, starts, lengths = record_boundaries(buffer, compiled=compiled, indexes=indexes)
     for k in np.flatnonzero((opcodes == Opcode.SCHEMA) | (opcodes == Opcode.CHANNEL)).tolist():
         opcode, at = int(opcodes[k]), int(starts[k])
         parsed = _parse(opcode, buffer[at + RECORD_HEADER:at + RECORD_HEADER + int(lengths[k])].tobytes())
@@ -538,20 +546,27 @@ _CORRUPT = {
 }
 
 
-def record_boundaries(buffer: np.ndarray, *, compiled: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def record_boundaries(buffer: np.ndarray, *, compiled: bool = False, indexes: Sequence[bytes] = ()) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray]:
     """Opcode, byte offset and length field of every record of a decompressed chunk ``(k,)`` each.
 
-    A chunk of one topic is a few runs of equal-size message records, each found with one
-    vectorised check; when the runs are short (topics of other sizes interleaved), or with
-    ``compiled`` from the start (large files, where numba's start-up is paid back), the chunk
-    is walked by :func:`inertia_study.io.codecs.record_walk.record_table` (numba is imported
-    only then).
+    With the chunk's MessageIndex record bodies (``indexes``), the records start where they
+    say, checked by :func:`indexed_boundaries` to be exactly what a walk from the first record
+    finds. Otherwise (no index, or one that does not add up): a chunk of one topic is a few
+    runs of equal-size message records, each found with one vectorised check; when the runs
+    are short (topics of other sizes interleaved), or with ``compiled`` from the start (large
+    files, where numba's start-up is paid back), the chunk is walked by
+    :func:`inertia_study.io.codecs.record_walk.record_table` (numba is imported only then).
 
     Raises:
         CorruptRecord: a record that runs past the end, a message record shorter than its
             header, or bytes left over after the last record.
 
     """
+    if indexes:
+        table = indexed_boundaries(buffer, indexes)
+        if table is not None:
+            return table
     size, position = len(buffer), 0
     runs: list[tuple[int, int, int, int]] = []  # opcode, start, length, count
     for _ in range(0 if compiled else _NUMPY_RUNS):
@@ -587,6 +602,79 @@ def record_boundaries(buffer: np.ndarray, *, compiled: bool = False) -> tuple[np
     if not opcodes:
         return np.zeros(0, np.uint8), np.zeros(0, np.int64), np.zeros(0, np.int64)
     return np.concatenate(opcodes), np.concatenate(starts), np.concatenate(lengths)
+
+
+def index_offsets(body: bytes) -> np.ndarray | None:
+    """The message offsets of one MessageIndex record body (channel id, then ``(log_time, offset)`` pairs), or None.
+
+    None when the body is not a well-formed MessageIndex (its pairs do not fill it).
+    """
+    if len(body) < 6:
+        return None
+    (pairs,) = struct.unpack_from("<I", body, 2)
+    if pairs % 16 or 6 + pairs != len(body):
+        return None
+    return np.frombuffer(body, "<u8", offset=6).reshape(-1, 2)[:, 1]
+
+
+def indexed_boundaries(buffer: np.ndarray, indexes: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """:func:`record_boundaries` from where the MessageIndex records say the messages start, or None.
+
+    Every indexed offset's record header is read at once; the records must then follow each
+    other without overlap from byte 0 to the end of the chunk, each starting where the
+    previous one ends, as a walk from the first record would find them. The few records
+    no index names (schemas and channels) are walked where they lie between. When anything
+    does not add up (an index missing, cut short, pointing elsewhere, or too many records
+    between indexed ones) the answer is None and the caller walks the chunk: so a wrong index
+    cannot change what is read, nor hide a corrupt record.
+    """
+    found = [index_offsets(body) for body in indexes]
+    if any(offsets is None for offsets in found):
+        return None
+    starts = np.concatenate(found) if len(found) > 1 else found[0]
+    size = len(buffer)
+    if not starts.size or int(starts.max()) > size - RECORD_HEADER:
+        return None
+    starts = np.sort(starts).astype(np.int64)
+    opcodes = buffer[starts]
+    lengths = gather(buffer, starts, 1, 1, "<u8")[:, 0]
+    if np.any(lengths > size) or np.any((opcodes == Opcode.MESSAGE) & (lengths < MESSAGE_BODY)):
+        return None
+    lengths = lengths.astype(np.int64)
+    ends = starts + RECORD_HEADER + lengths
+    bounds = np.concatenate([[0], ends])  # where each record ends, or the chunk starts
+    nexts = np.concatenate([starts, [size]])  # where the next indexed record starts, or the chunk ends
+    if np.any(bounds > nexts):
+        return None  # overlapping records: not what a walk finds
+    gaps = np.flatnonzero(bounds != nexts)
+    if not gaps.size:
+        return opcodes, starts, lengths
+    between = [_walk_between(buffer, int(bounds[k]), int(nexts[k])) for k in gaps.tolist()]
+    if any(records is None for records in between) or sum(len(records) for records in between) > _UNINDEXED:
+        return None
+    extra = [record for records in between for record in records]  # type: ignore[union-attr]
+    at = np.array([start for start, _, _ in extra], np.int64)
+    order = np.argsort(np.concatenate([starts, at]), kind="stable")
+    return (np.concatenate([opcodes, np.array([op for _, op, _ in extra], np.uint8)])[order],
+            np.concatenate([starts, at])[order],
+            np.concatenate([lengths, np.array([n for _, _, n in extra], np.int64)])[order])
+
+
+_UNINDEXED = 64  # records between indexed ones walked one by one; more and the whole chunk is walked
+
+
+def _walk_between(buffer: np.ndarray, position: int, end: int) -> list[tuple[int, int, int]] | None:
+    """``(start, opcode, length)`` of the records from ``position`` exactly to ``end``, or None (at most :data:`_UNINDEXED`)."""
+    records = []
+    while position < end:
+        if position + RECORD_HEADER > end or len(records) == _UNINDEXED:
+            return None
+        opcode, length = struct.unpack_from("<BQ", buffer, position)
+        if length > end - position - RECORD_HEADER or (opcode == Opcode.MESSAGE and length < MESSAGE_BODY):
+            return None
+        records.append((position, opcode, length))
+        position += RECORD_HEADER + length
+    return records
 
 
 def _corrupt(why: str, offset: int, size: int) -> CorruptRecord:
