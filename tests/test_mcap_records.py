@@ -261,3 +261,52 @@ def test_a_corrupt_chunk_stops_the_walk_with_a_reason(tmp_path):
             record_boundaries(np.frombuffer(short, np.uint8), compiled=compiled)
         with pytest.raises(CorruptRecord, match="fewer than 9 bytes left"):
             record_boundaries(np.frombuffer(records + b"\x05\x00", np.uint8), compiled=compiled)
+
+
+def _chunk_and_indexes(sizes):
+    """The records of one chunk that mcap's writer wrote (schema and channels inside it), and its MessageIndex bodies."""
+    stream = io.BytesIO()
+    writer = Writer(stream, chunk_size=1 << 30, compression=CompressionType.NONE)
+    writer.start()
+    schema = writer.register_schema("s", "x", b"")
+    channels = [writer.register_channel(f"/{k}", "cdr", schema) for k in range(len(sizes))]
+    for k in range(2000):
+        which = k % len(sizes) if k % 5 else 0
+        writer.add_message(channels[which], T0 + k, bytes(sizes[which] + k % 3), T0 + k)
+    writer.finish()
+    records = list(StreamReader(io.BytesIO(stream.getvalue()), emit_chunks=True).records)
+    chunk = next(r for r in records if isinstance(r, Chunk))
+    indexes = [encoded(r)[9:] for r in records if isinstance(r, MessageIndex)]
+    return np.frombuffer(chunk.data, np.uint8), indexes
+
+
+@pytest.mark.parametrize("sizes", [(5,), (5, 90), (0, 3, 250, 17)])
+def test_the_message_indexes_give_the_records_a_walk_finds(sizes):
+    """With a chunk's MessageIndex records, the table of records is the walk's; a wrong index changes nothing."""
+    from inertia_study.io.codecs.mcap_records import indexed_boundaries, record_boundaries
+
+    buffer, indexes = _chunk_and_indexes(sizes)
+    walked = record_boundaries(buffer, compiled=True)
+    assert len(indexes) == len(sizes)
+    for table in (indexed_boundaries(buffer, indexes), record_boundaries(buffer, indexes=indexes)):
+        assert table is not None
+        assert all(np.array_equal(a, b) for a, b in zip(table, walked))
+    first = struct.unpack_from("<Q", indexes[0], 6 + 8)[0]
+
+    def with_offset(body, k, value):
+        return body[:6 + 16 * k + 8] + struct.pack("<Q", value) + body[6 + 16 * k + 16:]
+
+    def first_pairs(body, n):
+        return body[:2] + struct.pack("<I", 16 * n) + body[6:6 + 16 * n]
+
+    wrong = [
+        [first_pairs(indexes[0], 100)] + indexes[1:],  # some messages not indexed
+        indexes[:-1] if len(indexes) > 1 else [],  # a channel's index missing (or none)
+        [with_offset(indexes[0], 0, first + 1)] + indexes[1:],  # pointing inside a record
+        [with_offset(indexes[0], 1, first)] + indexes[1:],  # the same record twice
+        [indexes[0][:-3]] + indexes[1:],  # cut short
+        [with_offset(indexes[0], 0, len(buffer) + 100)] + indexes[1:],  # past the end
+    ]
+    for bad in wrong:
+        assert not bad or indexed_boundaries(buffer, bad) is None
+        assert all(np.array_equal(a, b) for a, b in zip(record_boundaries(buffer, indexes=bad), walked))
