@@ -28,6 +28,7 @@ import io
 import re
 import struct
 import sys
+import threading
 import zlib
 from collections import deque
 from collections.abc import Iterator, Sequence
@@ -454,9 +455,9 @@ def _reason(err: Exception) -> str:
 
 def _parse(opcode: int, body: bytes):
     """The record of ``body`` (a chunk: its decompressed records as bytes); None for others."""
-    stream = ReadDataStream(io.BytesIO(body))
     if opcode == Opcode.CHUNK:
-        return decompress(Chunk.read(stream))
+        return decompress(read_chunk(body))
+    stream = ReadDataStream(io.BytesIO(body))
     if opcode == Opcode.SCHEMA:
         return Schema.read(stream)
     if opcode == Opcode.CHANNEL:
@@ -472,6 +473,41 @@ def _hand_over(pending: list[bytes], sink: RecordSink) -> None:
     starts = np.concatenate([[0], np.cumsum(lengths + RECORD_HEADER)[:-1]])
     sink.messages(np.frombuffer(b"".join(pending), np.uint8), starts, lengths)
     pending.clear()
+
+
+_CHUNK_HEAD = struct.Struct("<QQQII")  # message start and end time, uncompressed size and CRC, compression name length
+
+
+def read_chunk(body: bytes) -> Chunk:
+    """The Chunk record of ``body``, its data a view of ``body`` (not a copy) when the record adds up.
+
+    A record whose fields do not fill it exactly is read by mcap (its errors name the problem).
+    """
+    if len(body) >= _CHUNK_HEAD.size:
+        start, end, uncompressed_size, crc, name_length = _CHUNK_HEAD.unpack_from(body)
+        at = _CHUNK_HEAD.size + name_length
+        if at + 8 <= len(body) and at + 8 + struct.unpack_from("<Q", body, at)[0] == len(body):
+            try:
+                compression = bytes(body[_CHUNK_HEAD.size:at]).decode()
+            except UnicodeDecodeError:
+                compression = None
+            if compression is not None:
+                return Chunk(message_start_time=start, message_end_time=end, uncompressed_size=uncompressed_size,
+                             uncompressed_crc=crc, compression=compression,
+                             data=memoryview(body)[at + 8:])  # type: ignore[arg-type]  # bytes-like, read once
+    return Chunk.read(ReadDataStream(io.BytesIO(body)))
+
+
+_LOCAL = threading.local()  # one zstd decompressor per thread, reused from chunk to chunk
+
+
+def crc32(data) -> int:
+    """The CRC-32 (zlib's, as MCAP uses) of ``data``: ISA-L's, several times as fast as zlib's, when installed."""
+    try:
+        from isal.isal_zlib import crc32 as fast
+    except ImportError:  # pragma: no cover - isal is a dependency; zlib gives the same numbers
+        return zlib.crc32(data)
+    return fast(data)
 
 
 class UnsupportedChunk(Exception):
@@ -491,9 +527,12 @@ def decompress(chunk: Chunk) -> np.ndarray:
         raise CorruptRecord(f"it claims {chunk.uncompressed_size} uncompressed bytes (at most {MAX_CHUNK_BYTES} are read)")
     try:
         if chunk.compression == "zstd":
-            import zstandard
+            decompressor = getattr(_LOCAL, "zstd", None)
+            if decompressor is None:
+                import zstandard
 
-            data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+                decompressor = _LOCAL.zstd = zstandard.ZstdDecompressor()
+            data = decompressor.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
         elif chunk.compression == "lz4":
             import lz4.frame
 
@@ -508,8 +547,10 @@ def decompress(chunk: Chunk) -> np.ndarray:
         raise IncompleteChunk(f"its data does not decompress ({_reason(err)})") from err
     if len(data) != chunk.uncompressed_size:
         raise IncompleteChunk(f"its data decompresses to {len(data)} bytes instead of {chunk.uncompressed_size}")
-    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
-        raise CorruptRecord(f"its CRC is {zlib.crc32(data):#010x}, the chunk says {chunk.uncompressed_crc:#010x}")
+    if chunk.uncompressed_crc:
+        found = crc32(data)
+        if found != chunk.uncompressed_crc:
+            raise CorruptRecord(f"its CRC is {found:#010x}, the chunk says {chunk.uncompressed_crc:#010x}")
     return np.frombuffer(data, np.uint8)
 
 
@@ -628,9 +669,12 @@ def indexed_boundaries(buffer: np.ndarray, indexes: Sequence[bytes]) -> tuple[np
     between indexed ones) the answer is None and the caller walks the chunk: so a wrong index
     cannot change what is read, nor hide a corrupt record.
     """
-    found = [index_offsets(body) for body in indexes]
-    if any(offsets is None for offsets in found):
-        return None
+    found = []
+    for body in indexes:
+        offsets = index_offsets(body)
+        if offsets is None:
+            return None
+        found.append(offsets)
     starts = np.concatenate(found) if len(found) > 1 else found[0]
     size = len(buffer)
     if not starts.size or int(starts.max()) > size - RECORD_HEADER:
@@ -649,10 +693,12 @@ def indexed_boundaries(buffer: np.ndarray, indexes: Sequence[bytes]) -> tuple[np
     gaps = np.flatnonzero(bounds != nexts)
     if not gaps.size:
         return opcodes, starts, lengths
-    between = [_walk_between(buffer, int(bounds[k]), int(nexts[k])) for k in gaps.tolist()]
-    if any(records is None for records in between) or sum(len(records) for records in between) > _UNINDEXED:
-        return None
-    extra = [record for records in between for record in records]  # type: ignore[union-attr]
+    extra: list[tuple[int, int, int]] = []
+    for k in gaps.tolist():
+        records = _walk_between(buffer, int(bounds[k]), int(nexts[k]))
+        if records is None or len(extra) + len(records) > _UNINDEXED:
+            return None
+        extra += records
     at = np.array([start for start, _, _ in extra], np.int64)
     order = np.argsort(np.concatenate([starts, at]), kind="stable")
     return (np.concatenate([opcodes, np.array([op for _, op, _ in extra], np.uint8)])[order],
@@ -665,11 +711,11 @@ _UNINDEXED = 64  # records between indexed ones walked one by one; more and the 
 
 def _walk_between(buffer: np.ndarray, position: int, end: int) -> list[tuple[int, int, int]] | None:
     """``(start, opcode, length)`` of the records from ``position`` exactly to ``end``, or None (at most :data:`_UNINDEXED`)."""
-    records = []
+    records: list[tuple[int, int, int]] = []
     while position < end:
         if position + RECORD_HEADER > end or len(records) == _UNINDEXED:
             return None
-        opcode, length = struct.unpack_from("<BQ", buffer, position)
+        opcode, length = struct.unpack_from("<BQ", buffer.data, position)
         if length > end - position - RECORD_HEADER or (opcode == Opcode.MESSAGE and length < MESSAGE_BODY):
             return None
         records.append((position, opcode, length))
