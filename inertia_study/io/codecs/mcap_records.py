@@ -9,10 +9,11 @@ hot paths work on whole chunks with numpy, here:
   a numpy record (every constant byte in a template row), :func:`chunk_header` and
   :func:`message_index_records` frame a chunk of them, :func:`summary_section` writes DataEnd,
   the summary and the footer (:class:`inertia_study.io.codecs.mcap_bulk.BulkMcapWriter` drives them);
-* reading: :func:`read_linear` walks the top-level records of a file without parsing
-  message indexes, decompresses each chunk once (checking its CRC when it has one), finds
-  the chunk's record boundaries in one compiled pass
-  (:mod:`inertia_study.io.codecs.record_walk`) and hands all its message records to a
+* reading: :func:`read_linear` walks the top-level records of a file, decompresses each
+  chunk once (checking its CRC when it has one), finds the chunk's record boundaries from
+  the message index records that follow it (:func:`indexed_boundaries`, checked to be what a
+  walk finds) or else in one compiled pass (:mod:`inertia_study.io.codecs.record_walk`),
+  and hands all its message records to a
   :class:`RecordSink` as byte offsets; a corrupt record stops the walk and says where.
 
 Everything else goes through mcap's public record classes (``mcap.records``, ``Opcode``,
@@ -340,7 +341,8 @@ _AHEAD = 4  # chunks read ahead of the one being walked
 def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = "MCAP file") -> LinearRead:
     """Hand every complete record of an MCAP file (``size`` bytes, positioned after the magic) to ``sink``.
 
-    Message indexes and records a linear reader needs not are skipped unread. A record cut
+    Records a linear reader needs not are skipped unread; the MessageIndex records after a
+    chunk are read (a few bytes per message) and say where its records start. A record cut
     short, corrupt (a chunk whose CRC or records do not add up) or unreadable ends the walk:
     what was complete before it has been handed over, and :attr:`LinearRead.stopped` says
     what was found at byte :attr:`LinearRead.good`. Whether that is a cut-short file or a

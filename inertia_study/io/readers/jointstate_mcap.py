@@ -1,9 +1,9 @@
 """Reading rosbag2 MCAP files of ``sensor_msgs/msg/JointState`` (ROS 2 cdr).
 
 Built for hour-long, kilohertz logs. The records are walked linearly by
-:func:`inertia_study.io.codecs.mcap_records.read_linear` (message indexes skipped unparsed,
-each chunk decompressed once, consecutive message records of one size found in one
-vectorised step); the payloads of the JointState topic are then decoded by fixed-offset
+:func:`inertia_study.io.codecs.mcap_records.read_linear` (each chunk decompressed and
+CRC-checked once on a worker thread; its records found where its message indexes say, checked
+to tile the chunk, or by a walk); the payloads of the JointState topic are then decoded by fixed-offset
 gathers (:mod:`inertia_study.io.codecs.jointstate_cdr`), so memory grows with the decoded
 arrays, not with Python objects per message. A truncated file (a recorder killed before
 closing it) yields every complete chunk, and the notes say how much was lost.
