@@ -9,10 +9,11 @@ hot paths work on whole chunks with numpy, here:
   a numpy record (every constant byte in a template row), :func:`chunk_header` and
   :func:`message_index_records` frame a chunk of them, :func:`summary_section` writes DataEnd,
   the summary and the footer (:class:`inertia_study.io.codecs.mcap_bulk.BulkMcapWriter` drives them);
-* reading: :func:`read_linear` walks the top-level records of a file without parsing
-  message indexes, decompresses each chunk once (checking its CRC when it has one), finds
-  the chunk's record boundaries in one compiled pass
-  (:mod:`inertia_study.io.codecs.record_walk`) and hands all its message records to a
+* reading: :func:`read_linear` walks the top-level records of a file, decompresses each
+  chunk once (checking its CRC when it has one), finds the chunk's record boundaries from
+  the message index records that follow it (:func:`indexed_boundaries`, checked to be what a
+  walk finds) or else in one compiled pass (:mod:`inertia_study.io.codecs.record_walk`),
+  and hands all its message records to a
   :class:`RecordSink` as byte offsets; a corrupt record stops the walk and says where.
 
 Everything else goes through mcap's public record classes (``mcap.records``, ``Opcode``,
@@ -28,6 +29,7 @@ import io
 import re
 import struct
 import sys
+import threading
 import zlib
 from collections import deque
 from collections.abc import Iterator, Sequence
@@ -103,10 +105,13 @@ def message_header_dtype(offset: int) -> dict[str, tuple[str, int]]:
     }
 
 
-def message_field(buffer: np.ndarray, starts: np.ndarray, name: str) -> np.ndarray:
-    """The header field ``name`` of the Message records at byte offsets ``starts`` of ``buffer``: ``(m,)``."""
+def message_field(buffer: np.ndarray, starts: np.ndarray, name: str, *, step: int | None = None) -> np.ndarray:
+    """The header field ``name`` of the Message records at byte offsets ``starts`` of ``buffer``: ``(m,)``.
+
+    ``step``: the records are known to be equally spaced by it (see ``jointstate_cdr.gather``).
+    """
     dtype, offset = message_header_dtype(0)[name]
-    return gather(buffer, starts, offset, 1, dtype)[:, 0]
+    return gather(buffer, starts, offset, 1, dtype, step=step)[:, 0]
 
 
 @dataclass(frozen=True)
@@ -325,6 +330,7 @@ UNREADABLE = (McapError, IncompleteChunk, CorruptRecord, struct.error, UnicodeDe
 _PARSED = (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.CHUNK, Opcode.MESSAGE, Opcode.DATA_END, Opcode.FOOTER)
 _BATCH = 65536  # unchunked files: message records handed over per batch
 MAX_CHUNK_BYTES = 1 << 31  # a chunk that claims more uncompressed bytes is refused, not allocated
+MAX_INDEX_BYTES = 1 << 28  # a MessageIndex record read to walk its chunk (a larger one is skipped unread)
 
 
 COMPILED_WALK_BYTES = 32 << 20  # files at least this large walk every chunk compiled (numba's start-up is then paid back)
@@ -335,7 +341,8 @@ _AHEAD = 4  # chunks read ahead of the one being walked
 def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = "MCAP file") -> LinearRead:
     """Hand every complete record of an MCAP file (``size`` bytes, positioned after the magic) to ``sink``.
 
-    Message indexes and records a linear reader needs not are skipped unread. A record cut
+    Records a linear reader needs not are skipped unread; the MessageIndex records after a
+    chunk are read (a few bytes per message) and say where its records start. A record cut
     short, corrupt (a chunk whose CRC or records do not add up) or unreadable ends the walk:
     what was complete before it has been handed over, and :attr:`LinearRead.stopped` says
     what was found at byte :attr:`LinearRead.good`. Whether that is a cut-short file or a
@@ -354,7 +361,8 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
     compiled = size >= COMPILED_WALK_BYTES or "numba" in sys.modules
     done = LinearRead()
     pending: list[bytes] = []
-    queue: deque[tuple[int, int, Future | None]] = deque()  # (start, end, chunk being decompressed or None)
+    queue: deque[tuple[int, int, Future | None, list[bytes] | None]] = deque()  # (start, end, chunk, its indexes)
+    indexes: list[bytes] | None = None  # bodies of the MessageIndex records after the last chunk read
     position = done.good  # where the next record starts (done.good lags behind while chunks are queued)
     with ThreadPoolExecutor(max_workers=DECOMPRESS_THREADS, thread_name_prefix="mcap-read") as pool:
         try:
@@ -371,14 +379,20 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
                         done.stopped = (f"the record at byte {position} (opcode {opcode:#04x}) claims {length} "
                                         f"bytes, {end - size} more than the file has")
                     break
-                if opcode not in _PARSED:
+                if opcode == Opcode.MESSAGE_INDEX and indexes is not None and length <= MAX_INDEX_BYTES:
+                    indexes.append(handle.read(length))  # where the chunk's messages start: its walk needs no loop
+                    queue.append((position, end, None, None))
+                elif opcode not in _PARSED:
                     handle.seek(length, io.SEEK_CUR)
-                    queue.append((position, end, None))
+                    queue.append((position, end, None, None))
+                    indexes = None
                 elif opcode == Opcode.CHUNK:
-                    queue.append((position, end, pool.submit(_parse, opcode, handle.read(length))))
+                    indexes = []
+                    queue.append((position, end, pool.submit(_parse, opcode, handle.read(length)), indexes))
                     if len(queue) > _AHEAD and not _drain(queue, done, sink, source, keep=_AHEAD, compiled=compiled):
                         break
                 else:
+                    indexes = None
                     if not _drain(queue, done, sink, source, compiled=compiled) or not _record(opcode, head, handle.read(length),
                                                                             position, done, sink, pending):
                         break
@@ -387,7 +401,7 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
             else:
                 _drain(queue, done, sink, source, compiled=compiled)
         finally:
-            for _, _, future in queue:
+            for _, _, future, _ in queue:
                 if future is not None:
                     future.cancel()
     _hand_over(pending, sink)
@@ -397,10 +411,10 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
 def _drain(queue: deque, done: LinearRead, sink: RecordSink, source: str, *, keep: int = 0, compiled: bool) -> bool:
     """Walk queued chunks in order until ``keep`` are left; False once one is unreadable (the walk ends)."""
     while len(queue) > keep:
-        start, end, future = queue.popleft()
+        start, end, future, indexes = queue.popleft()
         if future is not None:
             try:
-                walk_chunk(future.result(), sink, compiled=compiled)
+                walk_chunk(future.result(), sink, compiled=compiled, indexes=indexes)
             except UnsupportedChunk as err:
                 raise TrajectoryError(f"{source}: the chunk at byte {start}: {err}") from None
             except TrajectoryError:
@@ -443,9 +457,9 @@ def _reason(err: Exception) -> str:
 
 def _parse(opcode: int, body: bytes):
     """The record of ``body`` (a chunk: its decompressed records as bytes); None for others."""
-    stream = ReadDataStream(io.BytesIO(body))
     if opcode == Opcode.CHUNK:
-        return decompress(Chunk.read(stream))
+        return decompress(read_chunk(body))
+    stream = ReadDataStream(io.BytesIO(body))
     if opcode == Opcode.SCHEMA:
         return Schema.read(stream)
     if opcode == Opcode.CHANNEL:
@@ -461,6 +475,41 @@ def _hand_over(pending: list[bytes], sink: RecordSink) -> None:
     starts = np.concatenate([[0], np.cumsum(lengths + RECORD_HEADER)[:-1]])
     sink.messages(np.frombuffer(b"".join(pending), np.uint8), starts, lengths)
     pending.clear()
+
+
+_CHUNK_HEAD = struct.Struct("<QQQII")  # message start and end time, uncompressed size and CRC, compression name length
+
+
+def read_chunk(body: bytes) -> Chunk:
+    """The Chunk record of ``body``, its data a view of ``body`` (not a copy) when the record adds up.
+
+    A record whose fields do not fill it exactly is read by mcap (its errors name the problem).
+    """
+    if len(body) >= _CHUNK_HEAD.size:
+        start, end, uncompressed_size, crc, name_length = _CHUNK_HEAD.unpack_from(body)
+        at = _CHUNK_HEAD.size + name_length
+        if at + 8 <= len(body) and at + 8 + struct.unpack_from("<Q", body, at)[0] == len(body):
+            try:
+                compression = bytes(body[_CHUNK_HEAD.size:at]).decode()
+            except UnicodeDecodeError:
+                compression = None
+            if compression is not None:
+                return Chunk(message_start_time=start, message_end_time=end, uncompressed_size=uncompressed_size,
+                             uncompressed_crc=crc, compression=compression,
+                             data=memoryview(body)[at + 8:])  # type: ignore[arg-type]  # bytes-like, read once
+    return Chunk.read(ReadDataStream(io.BytesIO(body)))
+
+
+_LOCAL = threading.local()  # one zstd decompressor per thread, reused from chunk to chunk
+
+
+def crc32(data) -> int:
+    """The CRC-32 (zlib's, as MCAP uses) of ``data``: ISA-L's, several times as fast as zlib's, when installed."""
+    try:
+        from isal.isal_zlib import crc32 as fast
+    except ImportError:  # pragma: no cover - isal is a dependency; zlib gives the same numbers
+        return zlib.crc32(data)
+    return fast(data)
 
 
 class UnsupportedChunk(Exception):
@@ -480,9 +529,12 @@ def decompress(chunk: Chunk) -> np.ndarray:
         raise CorruptRecord(f"it claims {chunk.uncompressed_size} uncompressed bytes (at most {MAX_CHUNK_BYTES} are read)")
     try:
         if chunk.compression == "zstd":
-            import zstandard
+            decompressor = getattr(_LOCAL, "zstd", None)
+            if decompressor is None:
+                import zstandard
 
-            data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+                decompressor = _LOCAL.zstd = zstandard.ZstdDecompressor()
+            data = decompressor.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
         elif chunk.compression == "lz4":
             import lz4.frame
 
@@ -497,16 +549,18 @@ def decompress(chunk: Chunk) -> np.ndarray:
         raise IncompleteChunk(f"its data does not decompress ({_reason(err)})") from err
     if len(data) != chunk.uncompressed_size:
         raise IncompleteChunk(f"its data decompresses to {len(data)} bytes instead of {chunk.uncompressed_size}")
-    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
-        raise CorruptRecord(f"its CRC is {zlib.crc32(data):#010x}, the chunk says {chunk.uncompressed_crc:#010x}")
+    if chunk.uncompressed_crc:
+        found = crc32(data)
+        if found != chunk.uncompressed_crc:
+            raise CorruptRecord(f"its CRC is {found:#010x}, the chunk says {chunk.uncompressed_crc:#010x}")
     return np.frombuffer(data, np.uint8)
 
 
-def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False) -> None:
+def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False, indexes: Sequence[bytes] = ()) -> None:
     """Walk the records of a decompressed chunk.
 
     The record boundaries come from :func:`record_boundaries` (``compiled``: the compiled
-    walk from the first record), whatever the mix of record
+    walk from the first record; ``indexes``: the chunk's MessageIndex records), whatever the mix of record
     sizes; schema and channel records are parsed by mcap and handed over first, then every
     message record in one vectorised batch. Records of other channels are handed over as
     offsets only: what the sink does not decode costs nothing more.
@@ -515,7 +569,7 @@ def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False) 
         CorruptRecord: a record's length runs past the chunk's end (nothing is handed over).
 
     """
-    opcodes, starts, lengths = record_boundaries(buffer, compiled=compiled)
+    opcodes, starts, lengths = record_boundaries(buffer, compiled=compiled, indexes=indexes)
     for k in np.flatnonzero((opcodes == Opcode.SCHEMA) | (opcodes == Opcode.CHANNEL)).tolist():
         opcode, at = int(opcodes[k]), int(starts[k])
         parsed = _parse(opcode, buffer[at + RECORD_HEADER:at + RECORD_HEADER + int(lengths[k])].tobytes())
@@ -535,20 +589,27 @@ _CORRUPT = {
 }
 
 
-def record_boundaries(buffer: np.ndarray, *, compiled: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def record_boundaries(buffer: np.ndarray, *, compiled: bool = False, indexes: Sequence[bytes] = ()) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray]:
     """Opcode, byte offset and length field of every record of a decompressed chunk ``(k,)`` each.
 
-    A chunk of one topic is a few runs of equal-size message records, each found with one
-    vectorised check; when the runs are short (topics of other sizes interleaved), or with
-    ``compiled`` from the start (large files, where numba's start-up is paid back), the chunk
-    is walked by :func:`inertia_study.io.codecs.record_walk.record_table` (numba is imported
-    only then).
+    With the chunk's MessageIndex record bodies (``indexes``), the records start where they
+    say, checked by :func:`indexed_boundaries` to be exactly what a walk from the first record
+    finds. Otherwise (no index, or one that does not add up): a chunk of one topic is a few
+    runs of equal-size message records, each found with one vectorised check; when the runs
+    are short (topics of other sizes interleaved), or with ``compiled`` from the start (large
+    files, where numba's start-up is paid back), the chunk is walked by
+    :func:`inertia_study.io.codecs.record_walk.record_table` (numba is imported only then).
 
     Raises:
         CorruptRecord: a record that runs past the end, a message record shorter than its
             header, or bytes left over after the last record.
 
     """
+    if indexes:
+        table = indexed_boundaries(buffer, indexes)
+        if table is not None:
+            return table
     size, position = len(buffer), 0
     runs: list[tuple[int, int, int, int]] = []  # opcode, start, length, count
     for _ in range(0 if compiled else _NUMPY_RUNS):
@@ -584,6 +645,84 @@ def record_boundaries(buffer: np.ndarray, *, compiled: bool = False) -> tuple[np
     if not opcodes:
         return np.zeros(0, np.uint8), np.zeros(0, np.int64), np.zeros(0, np.int64)
     return np.concatenate(opcodes), np.concatenate(starts), np.concatenate(lengths)
+
+
+def index_offsets(body: bytes) -> np.ndarray | None:
+    """The message offsets of one MessageIndex record body (channel id, then ``(log_time, offset)`` pairs), or None.
+
+    None when the body is not a well-formed MessageIndex (its pairs do not fill it).
+    """
+    if len(body) < 6:
+        return None
+    (pairs,) = struct.unpack_from("<I", body, 2)
+    if pairs % 16 or 6 + pairs != len(body):
+        return None
+    return np.frombuffer(body, "<u8", offset=6).reshape(-1, 2)[:, 1]
+
+
+def indexed_boundaries(buffer: np.ndarray, indexes: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """:func:`record_boundaries` from where the MessageIndex records say the messages start, or None.
+
+    Every indexed offset's record header is read at once; the records must then follow each
+    other without overlap from byte 0 to the end of the chunk, each starting where the
+    previous one ends, as a walk from the first record would find them. The few records
+    no index names (schemas and channels) are walked where they lie between. When anything
+    does not add up (an index missing, cut short, pointing elsewhere, or too many records
+    between indexed ones) the answer is None and the caller walks the chunk: so a wrong index
+    cannot change what is read, nor hide a corrupt record.
+    """
+    found = []
+    for body in indexes:
+        offsets = index_offsets(body)
+        if offsets is None:
+            return None
+        found.append(offsets)
+    starts = np.concatenate(found) if len(found) > 1 else found[0]
+    size = len(buffer)
+    if not starts.size or int(starts.max()) > size - RECORD_HEADER:
+        return None
+    starts = np.sort(starts).astype(np.int64)
+    opcodes = buffer[starts]
+    lengths = gather(buffer, starts, 1, 1, "<u8")[:, 0]
+    if np.any(lengths > size) or np.any((opcodes == Opcode.MESSAGE) & (lengths < MESSAGE_BODY)):
+        return None
+    lengths = lengths.astype(np.int64)
+    ends = starts + RECORD_HEADER + lengths
+    bounds = np.concatenate([[0], ends])  # where each record ends, or the chunk starts
+    nexts = np.concatenate([starts, [size]])  # where the next indexed record starts, or the chunk ends
+    if np.any(bounds > nexts):
+        return None  # overlapping records: not what a walk finds
+    gaps = np.flatnonzero(bounds != nexts)
+    if not gaps.size:
+        return opcodes, starts, lengths
+    extra: list[tuple[int, int, int]] = []
+    for k in gaps.tolist():
+        records = _walk_between(buffer, int(bounds[k]), int(nexts[k]))
+        if records is None or len(extra) + len(records) > _UNINDEXED:
+            return None
+        extra += records
+    at = np.array([start for start, _, _ in extra], np.int64)
+    order = np.argsort(np.concatenate([starts, at]), kind="stable")
+    return (np.concatenate([opcodes, np.array([op for _, op, _ in extra], np.uint8)])[order],
+            np.concatenate([starts, at])[order],
+            np.concatenate([lengths, np.array([n for _, _, n in extra], np.int64)])[order])
+
+
+_UNINDEXED = 64  # records between indexed ones walked one by one; more and the whole chunk is walked
+
+
+def _walk_between(buffer: np.ndarray, position: int, end: int) -> list[tuple[int, int, int]] | None:
+    """``(start, opcode, length)`` of the records from ``position`` exactly to ``end``, or None (at most :data:`_UNINDEXED`)."""
+    records: list[tuple[int, int, int]] = []
+    while position < end:
+        if position + RECORD_HEADER > end or len(records) == _UNINDEXED:
+            return None
+        opcode, length = struct.unpack_from("<BQ", buffer.data, position)
+        if length > end - position - RECORD_HEADER or (opcode == Opcode.MESSAGE and length < MESSAGE_BODY):
+            return None
+        records.append((position, opcode, length))
+        position += RECORD_HEADER + length
+    return records
 
 
 def _corrupt(why: str, offset: int, size: int) -> CorruptRecord:
