@@ -33,7 +33,7 @@ ORIGIN = 1_767_225_600 * 10**9  # 2026-01-01T00:00:00Z [ns]
 
 
 def fast(robot):
-    return sinusoids(robot, rate=1000.0, duration=2.3)  # 46 envelope buckets, several study chunks
+    return sinusoids(robot, rate=1000.0, duration=2.3)  # 23 envelope buckets, several study chunks
 
 
 def read(path):

@@ -113,9 +113,9 @@ def test_rerun_recording_has_the_torques_their_limits_and_the_operating_points(d
     drives = robot.drives
     for i in range(robot.n):
         times, values = reference(motion.t, full["motor"][:, [i]], DISPLAY_BUCKET)
-        t, stored = series(found, ENTITY_TORQUE.format(axis=i + 1))
+        t, stored = series(found, ENTITY_TORQUE)
         np.testing.assert_array_equal(t, np.rint(times * 1e9))
-        np.testing.assert_allclose(stored, values, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(stored[:, [i]], values, rtol=1e-12, atol=1e-12)
         parts = series(found, ENTITY_PARTS.format(axis=i + 1))[1]
         expected = reference(motion.t, np.column_stack([full[p][:, i] for p in ("link", *PARTS)]), DISPLAY_BUCKET)[1]
         np.testing.assert_allclose(parts, expected, rtol=1e-12, atol=1e-12)
@@ -192,7 +192,7 @@ def test_analyze_records_torques_payload_and_loads(tmp_path):
     assert paths <= {channel.topic for channel in summary.channels.values()}
     assert any(path.startswith("/torque/") for path in paths)
     found = read_rrd(rrd)
-    assert ENTITY_TORQUE.format(axis=1) in found
+    assert ENTITY_TORQUE in found
 
 
 def test_metadata_without_drive_limits_says_unknown():

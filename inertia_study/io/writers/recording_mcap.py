@@ -38,6 +38,7 @@ from inertia_study.version import __version__
 
 PROFILE = "ros2"
 CHUNK_SECONDS = 1.0  # trajectory time per MCAP chunk, at most
+DISPLAY_CHUNK_SECONDS = 4.0  # the same in the display layout: about 1 MB of messages, a quarter of the calls
 CHUNK_BYTES = 8 << 20  # uncompressed bytes per MCAP chunk, at most
 NS = 1_000_000_000
 DISPLAY_ZSTD_LEVEL = ZSTD_LEVEL  # level 3 is 8 % smaller but 4x slower (1 us a sample here): the bottleneck
@@ -77,9 +78,9 @@ def envelope_capacity(t: np.ndarray, chunk: int, bucket: float) -> int:
     return int(min(chunk + 2, 2 * (np.ceil(span / bucket) + 3)))
 
 
-def chunk_bounds(t: np.ndarray, t0: float, max_samples: int) -> list[tuple[int, int]]:
-    """Runs of samples within one ``CHUNK_SECONDS`` window from ``t0``, at most ``max_samples`` long."""
-    window = np.floor((t - t0) / CHUNK_SECONDS).astype(np.int64)
+def chunk_bounds(t: np.ndarray, t0: float, max_samples: int, seconds: float = CHUNK_SECONDS) -> list[tuple[int, int]]:
+    """Runs of samples within one window of ``seconds`` from ``t0``, at most ``max_samples`` long."""
+    window = np.floor((t - t0) / seconds).astype(np.int64)
     cuts = np.flatnonzero(np.diff(window)) + 1
     bounds = []
     for start, stop in zip(np.r_[0, cuts], np.r_[cuts, len(t)], strict=True):
@@ -261,7 +262,7 @@ class DisplayMcapRecording(_RecordingFile):
     ``/inertia/link`` at every sample (float64: lossless for every frame, each being
     ``H * frame_scale``), every other topic as the min/max envelope points of
     :class:`~inertia_study.io.writers.recording_series.RecordedSeries`; every topic a
-    ``std_msgs/msg/Float64MultiArray``. In each MCAP chunk (at most :data:`CHUNK_SECONDS` of
+    ``std_msgs/msg/Float64MultiArray``. In each MCAP chunk (at most :data:`DISPLAY_CHUNK_SECONDS` of
     trajectory) the full-rate messages come first, then the envelope points completed
     with them; every channel's messages are in time order and indexed.
 
@@ -380,7 +381,7 @@ class DisplayMcapRecording(_RecordingFile):
         self._last_ns = int(ns[-1])
         flat = H.reshape(len(H), -1)[:, self._link]
         t = self.trajectory.t[samples]
-        bounds = chunk_bounds(t, float(self.trajectory.t[0]), self._max_samples)
+        bounds = chunk_bounds(t, float(self.trajectory.t[0]), self._max_samples, DISPLAY_CHUNK_SECONDS)
         ends = np.searchsorted(point_ns, [ns[b - 1] for _, b in bounds], side="right")
         ends[-1] = len(points)  # points of buckets begun before this chunk go with its first window
         done = 0

@@ -13,8 +13,8 @@ one chunk, whatever the trajectory length), on the duration timeline :data:`TIME
 * ``/coupling_matrix``: ``|k_ij|`` as a tensor on the fixed range 0..1; ``/colour_scale/...``:
   the heatmaps' colour-scale bars.
 * ``/robot``: the robot in 3D (:mod:`inertia_study.io.writers.rerun_robot`).
-* with torques (the Drives and Torques tabs): ``/drives/torque/axis_<i>`` the motor torque
-  and ``/drives/limits/axis_<i>`` the motor's max and rated torque (where given, +-);
+* with torques (the Drives and Torques tabs): ``/drives/torque`` the motor torque of every
+  axis and ``/drives/limits/axis_<i>`` the motor's max and rated torque (where given, +-);
   ``/drives/speed`` and ``/drives/power`` per axis; ``/drives/operating/axis_<i>`` the
   torque-speed operating points (whole samples,
   :meth:`~inertia_study.io.writers.recording_series.RecordedSeries.operating_points`) in
@@ -63,7 +63,7 @@ ENTITY_MATRIX = "/matrix/{frame}"
 ENTITY_COUPLING = "/coupling"
 TAB_NAMES = ("Overview", "Matrix", "Joints", "Robot")
 TORQUE_TAB_NAMES = ("Drives", "Torques")  # after TAB_NAMES, when the recording has torques
-ENTITY_TORQUE = "/drives/torque/axis_{axis}"
+ENTITY_TORQUE = "/drives/torque"
 ENTITY_LIMITS = "/drives/limits/axis_{axis}"
 ENTITY_MOTOR_SPEED = "/drives/speed"
 ENTITY_MOTOR_POWER = "/drives/power"
@@ -221,10 +221,9 @@ class RrdRecording:
 
         rec, robot = self.rec, self.robot
         joints = list(robot.joint_names)
+        rec.log(ENTITY_TORQUE, rr.SeriesLines(names=[f"tau_m {joint}" for joint in joints], colors=self.colors),
+                static=True, strict=True)
         for i in range(robot.n):
-            color = self.colors[i]
-            rec.log(ENTITY_TORQUE.format(axis=i + 1), rr.SeriesLines(names=[f"tau_m {joints[i]}"], colors=[color]),
-                    static=True, strict=True)
             names = ["total", *PARTS]
             rec.log(ENTITY_PARTS.format(axis=i + 1),
                     rr.SeriesLines(names=names, colors=AXIS_COLORS[np.arange(len(names)) % len(AXIS_COLORS)]),
@@ -313,10 +312,9 @@ class RrdRecording:
         def send(entity: str, column: np.ndarray) -> None:
             rec.send_columns(entity, indexes=[index], columns=[scalar_column(column)], strict=True)
 
-        motor = values("motor")
+        send(ENTITY_TORQUE, values("motor"))  # one entity: a time column for all axes
         parts = np.stack([values(name) for name in ("link", *PARTS)], axis=2)  # (p, n, parts)
         for i in range(self.robot.n):
-            send(ENTITY_TORQUE.format(axis=i + 1), motor[:, i])
             send(ENTITY_PARTS.format(axis=i + 1), parts[:, i, :])
         send(ENTITY_MOTOR_SPEED, values("motor_speed"))
         send(ENTITY_MOTOR_POWER, values("power"))
@@ -666,7 +664,8 @@ def drive_tabs(robot: Robot) -> list:
     n, joints = robot.n, list(robot.joint_names)
     motor, link = torque_units(robot, "motor"), torque_units(robot, "link")
     torque_views = [rrb.TimeSeriesView(origin="/drives", name=f"Motor torque, axis {i + 1} ({joints[i]}) [{motor[i]}]",
-                                       contents=[ENTITY_TORQUE.format(axis=i + 1), ENTITY_LIMITS.format(axis=i + 1)])
+                                       contents=[ENTITY_TORQUE, ENTITY_LIMITS.format(axis=i + 1)],
+                                       overrides={ENTITY_TORQUE: _visible(n, [i])})
                     for i in range(n)]
     bounds = rrb.VisualBounds2D(x_range=[-OPERATING_BOUND, OPERATING_BOUND], y_range=[-OPERATING_BOUND, OPERATING_BOUND])
     operating = [rrb.Spatial2DView(origin=ENTITY_OPERATING.format(axis=i + 1), name=f"Torque-speed, axis {i + 1} (per unit)",

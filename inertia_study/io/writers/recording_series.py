@@ -42,7 +42,7 @@ from inertia_study.stages import stage
 from inertia_study.trajectory.trajectory import Trajectory
 
 LAYOUTS = ("display", "lossless")
-DISPLAY_BUCKET = 0.05  # [s] envelope buckets: 40 points per second of trajectory, whatever its rate
+DISPLAY_BUCKET = 0.1  # [s] envelope buckets: 20 points per second of trajectory, whatever its rate (finer than a pixel of a 10 min plot)
 DISPLAY_RATE = 10.0  # [Hz] the heatmaps and the 3D robot (shown at the time cursor only), at most
 OPERATING_RATE = 20.0  # [Hz] whole samples kept for the torque-speed plot (besides each chunk's peaks)
 # the torque series, each (k, n): motor torque [N m], link torque and its parts [N m or N],
