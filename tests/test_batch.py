@@ -167,3 +167,69 @@ def test_passes_over_ranges_join_into_the_whole_study(robot):
         np.testing.assert_allclose(split.errors[name].rms, errors.rms, rtol=1e-12)
     assert split.recommended == whole.recommended
     np.testing.assert_array_equal(split.envelope.high, whole.envelope.high)
+
+
+def check_row(path, figures, ok, margins=None):
+    """A row whose one axis has the drive-check figures ``figures`` (peak, rms, speed, ratio)."""
+    names = ("peak_motor_torque", "rms_motor_torque", "peak_motor_speed_rpm", "inertia_ratio")
+    axis = {"axis": 1, "joint": "A1", **dict(zip(names, figures)), "max_torque": 10.0, "rated_torque": 5.0,
+            "max_speed_rpm": 3000.0, "max_inertia_ratio": 10.0, "ok": ok,
+            "margins": margins or {"peak_torque": 1 - figures[0] / 10.0, "rms_torque": None, "speed": None,
+                                   "inertia_ratio": None}}
+    return {**row(path, [[1.0]], [1.0], [[0.0]]), "drive_check": [axis], "t_peak_motor_torque": [0.5],
+            "t_peak_motor_speed": [0.7], "t_diagonal_max": [0.9]}
+
+
+def test_fleet_drive_check_is_the_worst_row():
+    from inertia_study.analysis.fleet import fleet_drive_check, worst_drive_recordings
+
+    rows = [check_row("a", (4.0, 2.0, 100.0, None), True), failed_row("bad", "bad: broken"),
+            check_row("b", (8.0, 2.0, 50.0, 3.0), None), check_row("c", (12.0, 1.0, 80.0, 2.0), False)]
+    [axis] = fleet_drive_check(rows)
+    assert (axis["peak_motor_torque"], axis["rms_motor_torque"], axis["peak_motor_speed_rpm"],
+            axis["inertia_ratio"]) == (12.0, 2.0, 100.0, 3.0)
+    assert axis["where"]["peak_motor_torque"] == {"path": "c", "time": 0.5}
+    assert axis["where"]["rms_motor_torque"] == {"path": "a", "time": None}  # a tie goes to the first recording
+    assert axis["where"]["peak_motor_speed_rpm"] == {"path": "a", "time": 0.7}
+    assert axis["where"]["inertia_ratio"] == {"path": "b", "time": 0.9}  # None (no rotor) is not a maximum
+    assert axis["ok"] is False and axis["failed"] == ["c"] and axis["recordings"] == 3
+    assert fleet_drive_check(rows[:1])[0]["ok"] is True
+    assert fleet_drive_check(rows[:3])[0]["ok"] is None  # b could not be checked in full
+    assert fleet_drive_check([failed_row("bad", "x")]) == []
+    worst = worst_drive_recordings(rows)
+    assert [(w["path"], w["check"], w["failed"]) for w in worst] == [("c", "peak_torque", ["A1"]),
+                                                                    ("b", "peak_torque", []), ("a", "peak_torque", [])]
+    np.testing.assert_allclose([w["use"] for w in worst], [1.2, 0.8, 0.4], rtol=1e-12)
+
+
+def test_torques_over_ranges_join_into_the_whole(robot):
+    """Torque accumulators of consecutive ranges, merged in order, give the single pass's statistics."""
+    from inertia_study.analysis.coupling.study import first_pass
+    from inertia_study.analysis.torques import TorqueSink
+    from inertia_study.io.fleet.tasks import sample_ranges
+
+    trajectory = motion(robot, 6, duration=3.0)
+    whole = TorqueSink(robot, trajectory)
+    first_pass(robot, trajectory, chunk_size=64, sinks=[whole])
+    joined = TorqueSink(robot, trajectory)
+    for samples in sample_ranges(trajectory.samples, 100, align=64):
+        part = TorqueSink(robot, trajectory)
+        first_pass(robot, trajectory, samples, chunk_size=64, sinks=[part])
+        joined.accumulator.merge(part.accumulator.series())
+    a, b = whole.result(), joined.result()
+    assert a.samples == b.samples == trajectory.samples
+    for name in ("link", "motor", "motor_speed", "power"):
+        np.testing.assert_array_equal(getattr(b, name).peak, getattr(a, name).peak)
+        np.testing.assert_array_equal(getattr(b, name).argmax, getattr(a, name).argmax)
+        np.testing.assert_allclose(getattr(b, name).rms, getattr(a, name).rms, rtol=1e-12)
+    for name, part in a.parts.items():
+        np.testing.assert_array_equal(b.parts[name].argmax, part.argmax)
+        np.testing.assert_allclose(b.parts[name].rms, part.rms, rtol=1e-12)
+
+
+def test_bad_payload_before_any_work(tmp_path, recording):
+    assert_one_line_error(run("batch", recording, "--robot", ROBOT, "-o", tmp_path / "out", "--payload", "heavy"),
+                          "--payload", "MASS[@X,Y,Z")
+    assert_one_line_error(run("batch", recording, "--robot", ROBOT, "-o", tmp_path / "out", "--payload-frame", "link6"),
+                          "--payload-frame", "no --payload")
+    assert not (tmp_path / "out").exists()

@@ -22,6 +22,7 @@ from conftest import ROOT, run
 from fleet_cases import ROBOT, make_fleet, motion
 
 from inertia_study.io.readers.robots import load_robot
+from inertia_study.io.readers.trajectories import TrajectoryOptions, load_trajectory
 from inertia_study.io.writers.trajectory_csv import write_csv_trajectory
 
 pytestmark = pytest.mark.slow  # a cluster start and three batch runs: about 30 s on 2 cores
@@ -94,8 +95,8 @@ def fleet(tmp_path_factory):
     return folder, robot, make_fleet(folder / "data", robot)
 
 
-def analyze_json(path: Path) -> dict:
-    args = ["analyze", "--robot", ROBOT, "--trajectory", path, "--json"]
+def analyze_json(path: Path, *extra) -> dict:
+    args = ["analyze", "--robot", ROBOT, "--trajectory", path, "--json", *extra]
     if path.suffix == ".mcap":
         args += ["--topic", TOPIC]
     result = run(*args)
@@ -103,14 +104,33 @@ def analyze_json(path: Path) -> dict:
     return json.loads(result.stdout)
 
 
-def batch(data: Path, out: Path, address: str):
-    result = run("batch", data, "--robot", ROBOT, "-o", out, "--topic", TOPIC, "--scheduler", address, "--plain")
+def batch(data: Path, out: Path, address: str, *extra):
+    result = run("batch", data, "--robot", ROBOT, "-o", out, "--topic", TOPIC, "--scheduler", address, "--plain", *extra)
     assert result.exit_code == 0, result.output
     return result, json.loads((out / "summary.json").read_text()), json.loads((out / "fleet.json").read_text())
 
 
 def close(a, b) -> None:
     np.testing.assert_allclose(np.asarray(a, dtype=float), np.asarray(b, dtype=float), rtol=1e-12, atol=1e-12)
+
+
+def same(a, b) -> None:
+    """JSON values equal: numbers to 1e-12, everything else exactly."""
+    if isinstance(b, dict):
+        assert isinstance(a, dict) and set(a) == set(b)
+        for key in b:
+            same(a[key], b[key])
+    elif isinstance(b, list):
+        assert isinstance(a, list) and len(a) == len(b)
+        for x, y in zip(a, b):
+            same(x, y)
+    elif isinstance(b, float) and not isinstance(a, bool):
+        close(a, b)
+    else:
+        assert a == b
+
+
+DRIVE_FIGURES = ("peak_motor_torque", "rms_motor_torque", "peak_motor_speed_rpm", "inertia_ratio")
 
 
 def test_batch_on_a_real_cluster(scheduler, fleet):
@@ -121,10 +141,10 @@ def test_batch_on_a_real_cluster(scheduler, fleet):
 
     # one object per recording, exactly the interface's keys; the bad ones with their one-line error
     paths = {Path(r["path"]).resolve(): r for r in summary["recordings"]}
-    assert set(summary) == {"recordings", "envelope"}
+    assert {"recordings", "envelope"} <= set(summary)
     assert set(paths) == {p.resolve() for p in cases["good"] + cases["bad"]}  # notes.txt is not a recording
     for record in summary["recordings"]:
-        assert set(record) == {"path", "samples", "max_abs", "error"}
+        assert {"path", "samples", "max_abs", "error"} <= set(record)
     truncated, wrong = (paths[p.resolve()] for p in cases["bad"])
     assert "cut short" in truncated["error"] and "\n" not in truncated["error"]
     assert f"no topic {TOPIC!r}" in wrong["error"] and "/arm/joint_states" in wrong["error"]
@@ -150,6 +170,17 @@ def test_batch_on_a_real_cluster(scheduler, fleet):
             for j, b in enumerate(names):
                 close(row[f"max_abs_{a}_{b}"], expected["max_abs"][i][j])
         assert row["recommended"] in ("full", "masked", "block", "diagonal", "constant")
+        # the drive check, whole in summary.json and jsonl, its figures in the table's columns
+        assert len(expected["drive_check"]) == robot.n
+        same(record["drive_check"], expected["drive_check"])
+        same(whole["drive_check"], expected["drive_check"])
+        for i, a in enumerate(names):
+            check = expected["drive_check"][i]
+            for figure in DRIVE_FIGURES:
+                same(row[f"{figure}_{a}"], check[figure])
+            assert row[f"drive_ok_{a}"] == check["ok"]
+        t = load_trajectory(path, robot, TrajectoryOptions(topic=TOPIC if path.suffix == ".mcap" else None)).t
+        close(whole["t_peak_motor_torque"], t[expected["torque"]["motor"]["argmax"]])
 
     # the envelope is the maximum over the rows, and says where it is reached
     good = [paths[p.resolve()] for p in cases["good"]]
@@ -163,6 +194,21 @@ def test_batch_on_a_real_cluster(scheduler, fleet):
             assert where["time"] == holder[f"t_max_abs_{a}_{b}"]
     ratios = np.array([[rows[p.resolve()][f"ratio_{a}"] for a in names] for p in cases["good"]])
     close(info["envelope"]["ratio"], ratios.max(axis=0))
+
+    # the fleet's worst drive check is the maximum over the rows, held where it says
+    worst = summary["drive_check"]
+    assert [w["joint"] for w in worst] == list(names) and worst == info["drive_check"]
+    for i, a in enumerate(names):
+        for figure in DRIVE_FIGURES:
+            values = [rows[p.resolve()][f"{figure}_{a}"] for p in cases["good"]]
+            assert worst[i][figure] == max(values)
+            assert rows[Path(worst[i]["where"][figure]["path"]).resolve()][f"{figure}_{a}"] == worst[i][figure]
+        where = worst[i]["where"]["peak_motor_torque"]
+        assert where["time"] == rows[Path(where["path"]).resolve()][f"t_peak_motor_torque_{a}"]
+        oks = [rows[p.resolve()][f"drive_ok_{a}"] for p in cases["good"]]
+        assert worst[i]["ok"] == (False if False in oks else (True if None not in oks else None))
+        assert len(worst[i]["failed"]) == oks.count(False) and worst[i]["recordings"] == len(cases["good"])
+    assert "## Drive check" in (out / "report.md").read_text()
 
     # the robot was loaded once per worker, not once per recording; both workers took tasks
     run_info = info["run"]
@@ -188,6 +234,31 @@ def test_batch_on_a_real_cluster(scheduler, fleet):
     assert info["run"]["computed"] == 0 and info["run"]["cache_hits"] == 9
     copy = next(r for r in summary["recordings"] if r["path"].endswith("run_copy.csv"))
     assert copy["max_abs"] == next(r for r in summary["recordings"] if r["path"].endswith("run_new.csv"))["max_abs"]
+
+
+def test_batch_with_a_payload(scheduler, fleet, tmp_path):
+    """--payload: rows equal `analyze --json --payload` on each file; the payload is part of the cache key."""
+    _, robot, cases = fleet
+    data, out = tmp_path / "data", tmp_path / "out"
+    data.mkdir()
+    files = [Path(shutil.copy(p, data)) for p in cases["good"] if p.suffix == ".csv"]
+    payload = ["--payload", "12.5@0.01,-0.02,0.08,0.03,0.04,0.02"]
+    _, plain_summary, info = batch(data, out, scheduler)
+    assert info["run"]["computed"] == 2
+    _, summary, info = batch(data, out, scheduler, *payload)
+    assert info["run"]["computed"] == 2 and info["run"]["cache_hits"] == 0  # another payload: computed again
+    assert info["run"]["robot_loads"] <= 2  # the robot with its payload, once per worker
+    assert summary["options"]["payload"]["mass"] == 12.5 and plain_summary["options"]["payload"] is None
+    assert summary["options"]["payload"]["frame"] == analyze_json(files[0], *payload)["payload"]["frame"]
+    records = {Path(r["path"]).resolve(): r for r in summary["recordings"]}
+    for path in files:
+        expected, record = analyze_json(path, *payload), records[path.resolve()]
+        close(record["max_abs"], expected["max_abs"])
+        same(record["drive_check"], expected["drive_check"])
+        assert not np.allclose(record["max_abs"], next(r for r in plain_summary["recordings"]
+                                                      if r["path"] == record["path"])["max_abs"])
+    _, again, info = batch(data, out, scheduler, *payload)
+    assert info["run"]["computed"] == 0 and again == summary
 
 
 def test_interrupt_keeps_finished_results(scheduler, tmp_path):
@@ -223,6 +294,7 @@ def test_long_recording_split_into_range_tasks(scheduler, tmp_path):
     expected = json.loads(run("analyze", "--robot", ROBOT, "--trajectory", path, "--json", "--frame", "motor").stdout)
     for key in ("max_abs", "min", "max", "mean", "std"):
         close(row["summary"][key], expected[key])
+    same(row["drive_check"], expected["drive_check"])  # torques of the ranges merged in order
     assert row["error"] is None and row["samples"] == 2000 and row["ranges"] == 4
 
 

@@ -14,7 +14,9 @@ A row (:func:`recording_row`) holds
 * ``k_max`` and ``share``: the normalised coupling ``max_t |k_ij|`` and the pair's torque
   share (docs/coupling.md), ``(n, n)``; ``largest_couplings``: the pairs with the largest
   ``k_max``; ``significant`` and ``droppable``: the flagged pairs ``[i, j]``, ``i < j``;
-* ``recommended``: the simplest simplified model within the error budget.
+* ``recommended``: the simplest simplified model within the error budget;
+* ``drive_check``: per axis the drive check of ``analyze --json`` (``[]`` without torques),
+  with ``t_peak_motor_torque`` and ``t_peak_motor_speed``, the times of those peaks ``(n,)``.
 
 A recording that could not be studied has a row with ``error`` (its one-line message) and
 ``None`` elsewhere (:func:`failed_row`).
@@ -28,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from inertia_study.analysis.coupling.study import CouplingStudy
+from inertia_study.analysis.drive_check import check_drives, drive_check_summary
 from inertia_study.analysis.summary import inertia_summary, matrix_list
 
 LARGEST_COUPLINGS = 3
@@ -82,7 +85,25 @@ def recording_row(study: CouplingStudy, *, frame: str, path: str, couplings: int
         "droppable": pairs(study.flags.droppable),
         "recommended": study.recommended,
         "notes": list(trajectory.notes),
+        **drive_check_entries(study),
     }
+
+
+def drive_check_entries(study: CouplingStudy) -> dict:
+    """``drive_check`` (the list of ``analyze --json``, ``[]`` without torques) and the times [s] of the peaks.
+
+    ``t_peak_motor_torque`` and ``t_peak_motor_speed`` ``(n,)`` (None without torques) say
+    when each axis' peak motor torque and speed occur; the inertia ratio peaks where the
+    diagonal does (``t_diagonal_max``); an RMS has no time.
+    """
+    torques = study.torques
+    if torques is None:
+        return {"drive_check": [], "t_peak_motor_torque": None, "t_peak_motor_speed": None}
+    robot, t = study.robot, study.trajectory.t
+    checks = check_drives(robot.drives, torques, study.elements, robot.joint_names)
+    return {"drive_check": drive_check_summary(checks),
+            "t_peak_motor_torque": [float(x) for x in t[torques.motor.argmax]],
+            "t_peak_motor_speed": [float(x) for x in t[torques.motor_speed.argmax]]}
 
 
 def failed_row(path: str, error: str) -> dict:
@@ -191,4 +212,70 @@ def worst_recordings(rows: Sequence[dict], envelope: FleetEnvelope, count: int =
         scored.append({"path": row["path"], "score": score, "held": held.get(row["path"], 0),
                        "max_ratio": float(max(row["ratio"]))})
     scored.sort(key=lambda item: (-item["score"], -item["held"]))
+    return scored[:count]
+
+
+DRIVE_FIGURES = ("peak_motor_torque", "rms_motor_torque", "peak_motor_speed_rpm", "inertia_ratio")
+FIGURE_TIMES = {"peak_motor_torque": "t_peak_motor_torque", "peak_motor_speed_rpm": "t_peak_motor_speed",
+                "inertia_ratio": "t_diagonal_max", "rms_motor_torque": None}
+
+
+def fleet_drive_check(rows: Sequence[dict]) -> list[dict]:
+    """The fleet's worst case of each axis' drive check, over the rows that have one (``[]`` when none has).
+
+    Per axis: ``axis``, ``joint``; each of :data:`DRIVE_FIGURES` (the names of ``analyze
+    --json``'s ``drive_check``) as its maximum over the recordings (None when no recording has
+    a value: an inertia ratio without rotor inertia), with ``where[figure]`` the recording and
+    time [s] of it (``time`` None for the RMS); the limits (``max_torque``, ``rated_torque``,
+    ``max_speed_rpm``, ``max_inertia_ratio``, the same drives in every row); ``ok``: True when
+    every recording passes, False when one fails, else None; ``failed``: the recordings where
+    the axis fails; ``recordings``: how many were checked. Ties go to the first recording.
+    """
+    checked = [row for row in ok_rows(rows) if row.get("drive_check")]
+    if not checked:
+        return []
+    out = []
+    for i, first in enumerate(checked[0]["drive_check"]):
+        axis: dict = {"axis": first["axis"], "joint": first["joint"]}
+        where = {}
+        for figure in DRIVE_FIGURES:
+            best, holder = None, None
+            for row in checked:
+                value = row["drive_check"][i][figure]
+                if value is not None and (best is None or value > best):
+                    best, holder = value, row
+            axis[figure] = best
+            times = FIGURE_TIMES[figure]
+            where[figure] = None if holder is None else {
+                "path": holder["path"], "time": None if times is None else holder[times][i]}
+        axis["where"] = where
+        for limit in ("max_torque", "rated_torque", "max_speed_rpm", "max_inertia_ratio"):
+            axis[limit] = first[limit]
+        results = [row["drive_check"][i]["ok"] for row in checked]
+        axis["ok"] = False if False in results else (True if None not in results else None)
+        axis["failed"] = [row["path"] for row, ok in zip(checked, results) if ok is False]
+        axis["recordings"] = len(checked)
+        out.append(axis)
+    return out
+
+
+def worst_drive_recordings(rows: Sequence[dict], count: int = 10) -> list[dict]:
+    """The recordings that come closest to (or beyond) a drive limit, worst first.
+
+    Each gets ``use``, the largest ``value / limit`` of any check made on any axis
+    (``1 - margin``; above 1: exceeded), with the ``axis`` (1-based), ``joint`` and ``check``
+    where it is, and ``failed``: the joints whose check fails. Recordings without any check
+    made are left out.
+    """
+    scored = []
+    for row in ok_rows(rows):
+        worst = None
+        for axis in row.get("drive_check") or []:
+            for check, margin in axis["margins"].items():
+                if margin is not None and (worst is None or 1.0 - margin > worst[0]):
+                    worst = (1.0 - margin, axis["axis"], axis["joint"], check)
+        if worst is not None:
+            scored.append({"path": row["path"], "use": worst[0], "axis": worst[1], "joint": worst[2],
+                           "check": worst[3], "failed": [a["joint"] for a in row["drive_check"] if a["ok"] is False]})
+    scored.sort(key=lambda item: -item["use"])
     return scored[:count]

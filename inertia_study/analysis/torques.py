@@ -55,6 +55,18 @@ class SeriesAccumulator:
         self.sumsq += np.einsum("ki,ki->i", x, x)
         self.count += len(x)
 
+    def merge(self, other: SeriesAccumulator) -> None:
+        """Fold in ``other``, the accumulator of the samples that follow these (another range).
+
+        Exact for the peak and its sample (a tie keeps the earlier one, as :meth:`add` does);
+        the RMS agrees with a single pass up to the rounding of the sum of squares.
+        """
+        better = other.peak > self.peak
+        self.peak = np.where(better, other.peak, self.peak)
+        self.argmax = np.where(better, other.argmax, self.argmax)
+        self.sumsq = self.sumsq + other.sumsq
+        self.count += other.count
+
     def result(self) -> SeriesStats:
         """The statistics of every sample added so far."""
         return SeriesStats(peak=self.peak.copy(), argmax=self.argmax.copy(), rms=np.sqrt(self.sumsq / self.count))
@@ -121,6 +133,16 @@ class TorqueAccumulator:
             self.parts[name].add(samples, chunk.parts[name])
         self.speed.add(samples, chunk.motor_speed)
         self.power.add(samples, chunk.motor * chunk.motor_speed)
+
+    def series(self) -> dict[str, SeriesAccumulator]:
+        """Every series' accumulator by name: small, and without the model, so they travel between processes."""
+        return {"link": self.link, "motor": self.motor, "speed": self.speed, "power": self.power,
+                **{f"part:{name}": acc for name, acc in self.parts.items()}}
+
+    def merge(self, series: dict[str, SeriesAccumulator]) -> None:
+        """Fold in the :meth:`series` of the samples that follow these (another range, same loads)."""
+        for name, acc in self.series().items():
+            acc.merge(series[name])
 
     def result(self) -> TorqueStats:
         """The statistics so far."""

@@ -10,6 +10,7 @@ import typer
 
 from inertia_study.cli import FLAGS, app, user_errors, warn
 from inertia_study.cli.analyze import check_choice
+from inertia_study.cli.load_options import PayloadFrame, PayloadOption, payload_robot
 from inertia_study.cli.report import (
     Budget,
     BudgetOn,
@@ -121,11 +122,13 @@ def batch(
     resample: Resample = None,
     start: Start = None,
     end: End = None,
+    payload: PayloadOption = None,
+    payload_frame: PayloadFrame = None,
 ) -> None:
     """Study every recording of a fleet on Dask: per-recording table, fleet envelope, couplings, report.
 
     Each recording gets what `analyze --json` computes (in --frame), its diagonal ratios, largest
-    couplings and recommended simplified model. Results are cached in DIR/cache by content and
+    couplings, drive check and recommended simplified model. Results are cached in DIR/cache by content and
     options: a rerun computes only new or changed files. Ctrl-C keeps every finished result.
     """
     from inertia_study.analysis.coupling.metrics import CouplingThresholds
@@ -145,11 +148,12 @@ def batch(
         raise typer.BadParameter(f"must be >= 0 samples, found {split}", param_hint="--split")
     settings = StudySettings(frame=frame, method=method, reading=trajectory_options(topic, fix, time, resample, start, end),
                              coupling=coupling_options, strict_limits=strict_limits, names=dict(FLAGS), split=split)
-    robot = load_robot(robot_spec, drives=drives)
+    base_robot = load_robot(robot_spec, drives=drives)
+    robot, _ = payload_robot(base_robot, payload, payload_frame)  # checked here, applied once per worker
     for note in robot.notes:
         warn(note)
-    plan = plan_batch(inputs, output, robot=robot, robot_spec=robot_spec_for(robot_spec, drives, robot),
-                      settings=settings)
+    spec = robot_spec_for(robot_spec, drives, base_robot, payload=payload, payload_frame=payload_frame)
+    plan = plan_batch(inputs, output, robot=robot, robot_spec=spec, settings=settings)
     bar = progress if progress is not None else sys.stderr.isatty()
     reporter = BarProgress(len(plan.jobs)) if bar else PlainProgress(len(plan.jobs))
     try:

@@ -77,11 +77,9 @@ def loads_of(gravity: str | None, wrench: str | None, wrench_frame: str | None,
 
 
 def payload_summary(payload: Payload | None, frame: str | None, robot: Robot) -> dict | None:
-    """The ``payload`` object of the JSON outputs."""
+    """The ``payload`` object of the JSON outputs (:func:`inertia_study.model.payload.payload_summary`)."""
     if payload is None:
         return None
-    from inertia_study.model.frames import tool_frame_name
+    from inertia_study.model.payload import payload_summary as summary
 
-    return {"mass": payload.mass, "com": [float(x) for x in payload.com],
-            "inertia": [[float(x) for x in row] for row in payload.inertia],
-            "frame": frame or tool_frame_name(robot.model), "description": payload.describe()}
+    return summary(payload, frame, robot)

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from inertia_study.errors import InertiaStudyError
-from inertia_study.model.frames import find_frame
+from inertia_study.model.frames import find_frame, tool_frame_name
 from inertia_study.model.robot import Robot
 
 FORM = "MASS[@X,Y,Z[,IXX,IYY,IZZ]]"
@@ -129,6 +129,13 @@ def with_payload(robot: Robot, payload: Payload, frame: str | None = None) -> Ro
     body = pin.Inertia(payload.mass, payload.com, payload.inertia)
     model.appendBodyToJoint(where.joint, body, pin.SE3(where.rotation, where.translation))
     return replace(robot, model=model)
+
+
+def payload_summary(payload: Payload, frame: str | None, robot: Robot) -> dict:
+    """The ``payload`` object of the JSON outputs: mass [kg], com [m], inertia [kg m^2], frame, description."""
+    return {"mass": payload.mass, "com": [float(x) for x in payload.com],
+            "inertia": [[float(x) for x in row] for row in payload.inertia],
+            "frame": frame or tool_frame_name(robot.model), "description": payload.describe()}
 
 
 class SweepError(InertiaStudyError, ValueError):

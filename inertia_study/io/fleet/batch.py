@@ -30,6 +30,7 @@ from inertia_study.io.fleet.tasks import (
     settings_for,
     study_recording,
 )
+from inertia_study.model.payload import parse_payload, payload_summary
 from inertia_study.model.robot import Robot
 from inertia_study.version import __version__
 
@@ -160,10 +161,28 @@ def check_output_folder(output: Path) -> Path:
     return output
 
 
-def robot_spec_for(spec: str, drives: Path | None, robot: Robot) -> RobotSpec:
-    """The :class:`RobotSpec` of a loaded robot, with the hash of its files."""
+def robot_spec_for(spec: str, drives: Path | None, robot: Robot, *, payload: str | None = None,
+                   payload_frame: str | None = None) -> RobotSpec:
+    """The :class:`RobotSpec` of a loaded robot, with the hash of its files and the payload it carries.
+
+    ``robot`` is the robot as loaded from ``spec`` and ``drives`` (without the payload);
+    ``payload`` is the text :func:`~inertia_study.model.payload.parse_payload` takes, applied
+    by each worker once, when it loads the robot. Both are part of every cache key.
+    """
     parts = [file_fingerprint(robot.source), file_fingerprint(drives)]
-    return RobotSpec(spec=spec, drives=str(drives) if drives else None, fingerprint=":".join(parts))
+    return RobotSpec(spec=spec, drives=str(drives) if drives else None, fingerprint=":".join(parts),
+                     payload=payload, payload_frame=payload_frame)
+
+
+def batch_options(plan: BatchPlan) -> dict:
+    """The ``options`` object of ``summary.json``: robot, drives, payload, frame, method, reading, split."""
+    spec, settings = plan.robot_spec, plan.settings
+    payload = None
+    if spec.payload is not None:
+        payload = payload_summary(parse_payload(spec.payload), spec.payload_frame, plan.robot)
+    return {"robot": spec.spec, "drives": spec.drives, "payload": payload, "frame": settings.frame,
+            "method": settings.method, "reading": dataclasses.asdict(settings.reading), "split": settings.split,
+            "strict_limits": settings.strict_limits}
 
 
 def plan_batch(inputs: Sequence[str | Path], output: Path, *, robot: Robot, robot_spec: RobotSpec,
@@ -294,4 +313,4 @@ def write_batch(plan: BatchPlan, result: BatchResult) -> list[Path]:
            "failed": len(result.failed), "robot_loads": result.robot_loads, "workers": len(result.workers),
            "client_peak_rss": peak_rss()}
     return write_fleet(plan.output, result.rows, robot=plan.robot, frame=plan.settings.frame, envelope=envelope,
-                       couplings=couplings, worst=worst, run=run)
+                       couplings=couplings, worst=worst, run=run, options=batch_options(plan))

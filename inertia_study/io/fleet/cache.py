@@ -15,7 +15,7 @@ from pathlib import Path
 
 from inertia_study.io.writers.outputs import write_text_atomic
 
-CACHE_FORMAT = 1  # bump when a row changes meaning
+CACHE_FORMAT = 2  # bump when a row changes meaning (2: drive checks)
 
 
 def result_key(content: str, fingerprint: str) -> str:

@@ -35,12 +35,14 @@ from inertia_study.analysis.coupling.study import (
     study_coupling,
 )
 from inertia_study.analysis.fleet import failed_row, recording_row
+from inertia_study.analysis.torques import SeriesAccumulator, TorqueSink
 from inertia_study.dynamics.backends import DEFAULT_METHOD
 from inertia_study.dynamics.inertia import CHUNK_SIZE
 from inertia_study.errors import InertiaStudyError, TrajectoryError
 from inertia_study.io.fleet import SPLIT_SAMPLES
 from inertia_study.io.readers.robots import load_robot
 from inertia_study.io.readers.trajectories import TrajectoryOptions, limit_messages, load_trajectory
+from inertia_study.model.payload import parse_payload, with_payload
 from inertia_study.model.robot import Robot
 from inertia_study.trajectory.trajectory import Trajectory
 
@@ -54,16 +56,24 @@ class RobotSpec:
         drives: the drives overlay, or None.
         fingerprint: a hash of the robot and drives files' contents (empty for a name), so a
             worker never reuses a robot whose files have changed.
+        payload: a payload the robot carries, ``MASS[@X,Y,Z[,IXX,IYY,IZZ]]``
+            (:func:`~inertia_study.model.payload.parse_payload`), or None.
+        payload_frame: the frame that carries it (None: the tool frame).
 
     """
 
     spec: str
     drives: str | None = None
     fingerprint: str = ""
+    payload: str | None = None
+    payload_frame: str | None = None
 
     def load(self) -> Robot:
-        """The robot (reads its files)."""
-        return load_robot(self.spec, drives=Path(self.drives) if self.drives else None)
+        """The robot (reads its files), carrying the payload if there is one."""
+        robot = load_robot(self.spec, drives=Path(self.drives) if self.drives else None)
+        if self.payload is None:
+            return robot
+        return with_payload(robot, parse_payload(self.payload), self.payload_frame)
 
 
 @dataclass(frozen=True)
@@ -143,8 +153,6 @@ def study_file(path: str, robot: Robot, settings: StudySettings, spec: RobotSpec
     row = recording_row(study, frame=settings.frame, path=path)
     row["notes"] += limits
     row["ranges"] = len(ranges)  # tasks per pass
-    # Drive checks (issue 10): once `analyze --json` carries `drive_check`, build it here the
-    # same way and store it as row["drive_check"]; the tables and summary pick it up as is.
     return row
 
 
@@ -161,10 +169,19 @@ def sample_ranges(samples: int, size: int, *, align: int | None = None) -> list[
     return [slice(start, min(start + step, samples)) for start in range(0, samples, step)]
 
 
-def range_first_pass(spec: RobotSpec, trajectory: Trajectory, samples: slice, method: str) -> FirstPass:
-    """Pass 1 of the coupling study over one range (a task)."""
+def range_first_pass(spec: RobotSpec, trajectory: Trajectory, samples: slice,
+                     method: str) -> tuple[FirstPass, dict[str, SeriesAccumulator] | None]:
+    """Pass 1 of the coupling study over one range (a task), with the range's torque accumulators."""
     one_thread()
-    return first_pass(worker_robot(spec)[0], trajectory, samples, method=method)
+    robot = worker_robot(spec)[0]
+    torques = torque_sink(robot, trajectory)
+    first = first_pass(robot, trajectory, samples, method=method, sinks=[] if torques is None else [torques])
+    return first, None if torques is None else torques.accumulator.series()
+
+
+def torque_sink(robot: Robot, trajectory: Trajectory) -> TorqueSink | None:
+    """The torques the coupling study computes with H (default loads; none for a floating base)."""
+    return None if robot.base_dofs else TorqueSink(robot, trajectory)
 
 
 def range_second_pass(spec: RobotSpec, trajectory: Trajectory, plan: ModelPlan, samples: slice,
@@ -187,18 +204,23 @@ def study_in_ranges(robot: Robot, trajectory: Trajectory, settings: StudySetting
 
     with worker_client() as client:
         [shared] = client.scatter([trajectory], hash=False)
-        firsts = client.gather([client.submit(range_first_pass, spec, shared, r, settings.method, pure=False)
-                                for r in ranges])
-        first = firsts[0]
-        for part in firsts[1:]:
+        parts = client.gather([client.submit(range_first_pass, spec, shared, r, settings.method, pure=False)
+                               for r in ranges])
+        first = parts[0][0]
+        for part, _ in parts[1:]:
             first.merge(part)
+        torques = torque_sink(robot, trajectory)
+        if torques is not None:
+            for _, series in parts:
+                torques.accumulator.merge(series)
         plan = plan_models(robot, first, settings.coupling)
         seconds = client.gather([client.submit(range_second_pass, spec, shared, plan, r, settings.coupling,
                                                settings.method, pure=False) for r in ranges])
     second = second_pass(robot, trajectory, plan, slice(0, 0), options=settings.coupling, method=settings.method)
     for part in seconds:
         second.merge(part)
-    return finish_study(robot, trajectory, plan, second, options=settings.coupling, method=settings.method)
+    return finish_study(robot, trajectory, plan, second, options=settings.coupling, method=settings.method,
+                        torques=None if torques is None else torques.accumulator.result())
 
 
 def in_worker() -> bool:

@@ -8,7 +8,10 @@ recording, docs/fleet.md): ``path``, ``error``, ``samples``, ``duration_s``, ``d
 ``t_max_abs_<i>_<j>`` per element (the chosen frame; joint names for ``i``, ``j``),
 ``ratio_<i>``, ``diag_min_<i>``, ``diag_max_<i>``, ``t_diag_min_<i>``, ``t_diag_max_<i>`` per
 axis, ``coupling_<k>``, ``coupling_<k>_k_max``, ``coupling_<k>_share`` for the largest
-couplings, and ``drive_check`` (JSON) when the rows have one.
+couplings, and when the rows have drive checks, per axis ``peak_motor_torque_<i>``,
+``rms_motor_torque_<i>`` [N m], ``peak_motor_speed_rpm_<i>``, ``inertia_ratio_<i>`` (the names
+of ``analyze --json``'s ``drive_check``), ``drive_ok_<i>`` (true, false, or null: not every
+check could be made) and ``t_peak_motor_torque_<i>``, ``t_peak_motor_speed_<i>`` [s].
 """
 
 from __future__ import annotations
@@ -18,7 +21,14 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from inertia_study.analysis.fleet import LARGEST_COUPLINGS, FleetCouplings, FleetEnvelope, ok_rows
+from inertia_study.analysis.fleet import (
+    DRIVE_FIGURES,
+    LARGEST_COUPLINGS,
+    FleetCouplings,
+    FleetEnvelope,
+    fleet_drive_check,
+    ok_rows,
+)
 from inertia_study.io.writers.outputs import atomic_path, write_text_atomic
 from inertia_study.model.robot import Robot
 from inertia_study.model.units import element_units
@@ -56,9 +66,17 @@ def table_columns(rows: Sequence[dict], names: Sequence[str]) -> dict[str, list]
         columns[name] = []
     for k in range(1, LARGEST_COUPLINGS + 1):
         columns[f"coupling_{k}"], columns[f"coupling_{k}_k_max"], columns[f"coupling_{k}_share"] = [], [], []
-    checks = any(row.get("drive_check") is not None for row in rows)
+    checks = any(row.get("drive_check") for row in rows)
+    drive: dict[str, tuple] = {}
     if checks:
-        columns["drive_check"] = []
+        for i in range(n):
+            for figure in DRIVE_FIGURES:
+                drive[f"{figure}_{names[i]}"] = ("drive_check", i, figure)
+            drive[f"drive_ok_{names[i]}"] = ("drive_check", i, "ok")
+            drive[f"t_peak_motor_torque_{names[i]}"] = ("t_peak_motor_torque", i)
+            drive[f"t_peak_motor_speed_{names[i]}"] = ("t_peak_motor_speed", i)
+        for name in drive:
+            columns[name] = []
     for row in rows:
         good = row["error"] is None
         columns["path"].append(row["path"])
@@ -81,9 +99,13 @@ def table_columns(rows: Sequence[dict], names: Sequence[str]) -> dict[str, list]
             columns[f"coupling_{k}"].append("-".join(pair["joints"]) if pair else None)
             columns[f"coupling_{k}_k_max"].append(pair["k_max"] if pair else None)
             columns[f"coupling_{k}_share"].append(pair["share"] if pair else None)
-        if checks:
-            check = row.get("drive_check")
-            columns["drive_check"].append(json.dumps(check) if check is not None else None)
+        for name, route in drive.items():
+            cell = None
+            if good and row.get("drive_check"):
+                cell = row
+                for step in route:
+                    cell = cell[step]
+            columns[name].append(cell)
     return columns
 
 
@@ -92,11 +114,12 @@ def arrow_table(columns: dict[str, list]):
     import pyarrow as pa
 
     types = {"samples": pa.int64()}
-    text = {"path", "error", "derivatives", "recommended", "significant", "droppable", "notes", "drive_check",
+    text = {"path", "error", "derivatives", "recommended", "significant", "droppable", "notes",
             *(f"coupling_{k}" for k in range(1, LARGEST_COUPLINGS + 1))}
     arrays = {}
     for name, values in columns.items():
-        kind = types.get(name, pa.string() if name in text else pa.float64())
+        kind = types.get(name, pa.string() if name in text else pa.bool_() if name.startswith("drive_ok_")
+                         else pa.float64())
         arrays[name] = pa.array(values, type=kind)
     return pa.table(arrays)
 
@@ -115,18 +138,27 @@ def write_tables(folder: Path, rows: Sequence[dict], names: Sequence[str]) -> li
     return [parquet, csv]
 
 
-def summary_object(rows: Sequence[dict], envelope: FleetEnvelope | None) -> dict:
-    """``summary.json``: ``recordings`` (path, samples, max_abs, error) and ``envelope`` (max_abs, where)."""
+def summary_object(rows: Sequence[dict], envelope: FleetEnvelope | None, *, options: dict | None = None) -> dict:
+    """``summary.json``.
+
+    ``recordings`` (path, samples, max_abs, error, and ``drive_check``: the list of ``analyze
+    --json``, null for a failed recording), ``envelope`` (max_abs, where), ``drive_check``:
+    the fleet's worst case per axis (:func:`~inertia_study.analysis.fleet.fleet_drive_check`),
+    and ``options``: what the rows were computed with.
+    """
     return {
         "recordings": [
             {"path": row["path"], "samples": row["samples"],
-             "max_abs": row["summary"]["max_abs"] if row["error"] is None else None, "error": row["error"]}
+             "max_abs": row["summary"]["max_abs"] if row["error"] is None else None, "error": row["error"],
+             "drive_check": row.get("drive_check") if row["error"] is None else None}
             for row in rows
         ],
         "envelope": None if envelope is None else {
             "max_abs": [[float(x) for x in line] for line in envelope.max_abs],
             "where": envelope.where,
         },
+        "drive_check": fleet_drive_check(rows),
+        "options": options or {},
     }
 
 
@@ -150,6 +182,7 @@ def fleet_object(rows: Sequence[dict], *, robot: Robot, frame: str, envelope: Fl
             "k_max": [[float(x) for x in line] for line in couplings.k_max],
         },
         "worst": worst,
+        "drive_check": fleet_drive_check(rows),
         "recommended": {name: sum(row.get("recommended") == name for row in ok_rows(rows))
                         for name in sorted({row["recommended"] for row in ok_rows(rows)})},
     }
@@ -177,15 +210,15 @@ def envelope_csv(envelope: FleetEnvelope, robot: Robot, frame: str) -> str:
 
 
 def write_fleet(folder: Path, rows: Sequence[dict], *, robot: Robot, frame: str, envelope: FleetEnvelope | None,
-                couplings: FleetCouplings, worst: list[dict], run: dict) -> list[Path]:
-    """Write every fleet output into ``folder``; return the paths written."""
+                couplings: FleetCouplings, worst: list[dict], run: dict, options: dict | None = None) -> list[Path]:
+    """Write every fleet output into ``folder`` (``options``: see :func:`summary_object`); return the paths written."""
     from inertia_study.io.writers.fleet_report import fleet_figures, fleet_markdown
 
     names = robot.joint_names
     written = write_tables(folder, rows, names)
     targets = {
         f"{TABLE}.jsonl": "".join(json.dumps(row) + "\n" for row in rows),
-        "summary.json": json.dumps(summary_object(rows, envelope), indent=1),
+        "summary.json": json.dumps(summary_object(rows, envelope, options=options), indent=1),
         "fleet.json": json.dumps(fleet_object(rows, robot=robot, frame=frame, envelope=envelope, couplings=couplings,
                                               worst=worst, run=run), indent=1),
     }

@@ -12,7 +12,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from inertia_study.analysis.fleet import FleetCouplings, FleetEnvelope, ok_rows
+from inertia_study.analysis.fleet import (
+    FleetCouplings,
+    FleetEnvelope,
+    fleet_drive_check,
+    ok_rows,
+    worst_drive_recordings,
+)
 from inertia_study.io.tables import fmt, matrix_table, table
 from inertia_study.model.robot import Robot
 from inertia_study.model.units import element_units
@@ -112,6 +118,44 @@ def ratio_table(envelope: FleetEnvelope, rows: Sequence[dict], names: Sequence[s
     return table(["axis", "median max/min", "fleet max/min", "recording", "t of min / max [s]"], lines)
 
 
+def limit_text(value: float | None, limit: float | None) -> str:
+    """``value / limit``, the value alone without a limit, ``-`` without a value."""
+    if value is None:
+        return "-"
+    return fmt(value) if limit is None else f"{fmt(value)} / {fmt(limit)}"
+
+
+def drive_check_section(rows: Sequence[dict]) -> list[str]:
+    """The fleet's worst drive check per axis and the recordings closest to a limit (none without checks)."""
+    fleet = fleet_drive_check(rows)
+    if not fleet:
+        return []
+    verdict = {True: "ok", False: "FAIL", None: "-"}
+    axes = []
+    for axis in fleet:
+        where = axis["where"]
+        axes.append([f"{axis['axis']} {axis['joint']}",
+                     limit_text(axis["peak_motor_torque"], axis["max_torque"]),
+                     limit_text(axis["rms_motor_torque"], axis["rated_torque"]),
+                     limit_text(axis["peak_motor_speed_rpm"], axis["max_speed_rpm"]),
+                     limit_text(axis["inertia_ratio"], axis["max_inertia_ratio"]),
+                     where["peak_motor_torque"]["path"] if where["peak_motor_torque"] else "-",
+                     f"{verdict[axis['ok']]}" + (f" ({len(axis['failed'])} failed)" if axis["failed"] else "")])
+    lines = ["## Drive check: the fleet's worst case per axis (motor side)", "",
+             "The largest value over the recordings of each figure of `analyze`'s drive check; `summary.json`'s "
+             "`drive_check` says where each occurs. Check: ok when every recording passes.", "", "```",
+             table(["axis", "peak tau_m / max [N m]", "RMS tau_m / rated [N m]", "peak speed / max [rpm]",
+                    "load/rotor inertia / limit", "peak torque in", "check"], axes), "```", ""]
+    worst = worst_drive_recordings(rows)
+    if worst:
+        lines += ["### Recordings closest to a drive limit", "",
+                  "Use: the largest value / limit of any check on any axis (above 1: exceeded).", "", "```",
+                  table(["recording", "use", "where", "failing axes"],
+                        [[w["path"], f"{w['use']:.3f}", f"{w['axis']} {w['joint']} {w['check']}",
+                          " ".join(w["failed"]) or "none"] for w in worst]), "```", ""]
+    return lines
+
+
 def pairs_text(items: Sequence[Sequence[int]], names: Sequence[str]) -> str:
     """``1-2 (A1-A2), ...`` or ``none``."""
     return ", ".join(f"{i + 1}-{j + 1} ({names[i]}-{names[j]})" for i, j in items) or "none"
@@ -154,6 +198,7 @@ def fleet_markdown(rows: Sequence[dict], *, robot: Robot, frame: str, envelope: 
                   table(["recording", "score", "held", "largest max/min"],
                         [[w["path"], f"{w['score']:.3f}", str(w["held"]), f"{w['max_ratio']:.4f}"] for w in worst]),
                   "```", ""]
+    lines += drive_check_section(rows)
     failed = [row for row in rows if row["error"] is not None]
     if failed:
         lines += ["## Recordings that failed", ""] + [f"- `{row['path']}`: {row['error']}" for row in failed] + [""]
