@@ -94,7 +94,7 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=None, help="default: one per core")
     args = parser.parse_args()
 
-    from inertia_study.io.fleet.batch import plan_batch, robot_spec_for, run_batch
+    from inertia_study.io.fleet.batch import plan_batch, robot_spec_for, run_batch, write_batch
     from inertia_study.io.fleet.cluster import machine_cores
     from inertia_study.io.fleet.tasks import StudySettings, study_recording
     from inertia_study.io.readers.robots import load_robot
@@ -126,17 +126,25 @@ def main() -> None:
           f"start; task times sum to {sum(pool_seconds):.2f} s")
 
     shutil.rmtree(out, ignore_errors=True)
+    started = time.perf_counter()
     plan = plan_batch(paths, out, robot=robot, robot_spec=robot_spec_for(ROBOT, None, robot),
                       settings=StudySettings())
-    started = time.perf_counter()
+    planned = time.perf_counter()
     result = run_batch(plan, workers=cores)
-    total = time.perf_counter() - started
+    ran = time.perf_counter()
+    write_batch(plan, result)
+    written = time.perf_counter()
+    total = ran - planned
     assert result.computed == len(paths) and not result.failed
     print(f"batch: {result.computed} recordings on {len(result.workers)} workers, robot loaded {result.robot_loads}x; "
-          f"{total:.2f} s with the cluster start, {result.wall:.2f} s from the first task to the last result "
+          f"{total:.2f} s with the cluster start ({result.warm_up:.2f} s of it loading robot and kernels on the "
+          f"workers), {result.wall:.2f} s from the first task to the last result "
           f"({samples / result.wall / 1e6:.3g} M samples/s); task times sum to {sum(result.seconds):.2f} s")
+    print(f"  before: {planned - started:.2f} s finding and hashing the inputs; after: {written - ran:.2f} s writing "
+          f"the tables, summary and report; the whole command {written - started:.2f} s")
     print(f"ratio wall / (reference sum / cores): {result.wall / ideal:.3f} (tasks only), "
-          f"{total / ideal:.3f} (with the cluster start); target <= 1.2")
+          f"{total / ideal:.3f} (with the cluster start), {(written - started) / ideal:.3f} (the whole command: "
+          f"hashing, cluster, tasks, outputs); target <= 1.2")
     print(f"ratio wall / (sum of the batch's own task times / cores): {result.wall / (sum(result.seconds) / cores):.3f} "
           f"(Dask's scheduling overhead alone)")
     print(f"ratio wall / process pool wall: {result.wall / pool_wall:.3f} (the same tasks without Dask, same cores)")

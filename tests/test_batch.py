@@ -233,3 +233,21 @@ def test_bad_payload_before_any_work(tmp_path, recording):
     assert_one_line_error(run("batch", recording, "--robot", ROBOT, "-o", tmp_path / "out", "--payload-frame", "link6"),
                           "--payload-frame", "no --payload")
     assert not (tmp_path / "out").exists()
+
+
+def test_tasks_keep_one_kernel_thread():
+    """A worker's first task runs its kernels on one thread, though the kernels' own default would take more."""
+    import os
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    code = ("import numba\n"
+            "from inertia_study.io.fleet.tasks import RobotSpec, warm_worker\n"
+            "warm_worker(RobotSpec('rl15'))\n"  # one_thread(), then the backend's first use
+            "print(numba.get_num_threads())\n")
+    env = {**os.environ, "NUMBA_NUM_THREADS": "2", "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["1"]

@@ -29,6 +29,7 @@ from inertia_study.io.fleet.tasks import (
     peak_rss,
     settings_for,
     study_recording,
+    warm_worker,
 )
 from inertia_study.model.payload import parse_payload, payload_summary
 from inertia_study.model.robot import Robot
@@ -115,6 +116,7 @@ class BatchResult:
         peak_rss: the largest peak RSS reported by each worker [bytes].
         rss_first: each worker's peak RSS after its first task [bytes].
         wall: seconds from submitting the first task to the last result.
+        warm_up: seconds to load the robot and kernels on the workers before that.
 
     """
 
@@ -127,6 +129,7 @@ class BatchResult:
     peak_rss: dict[str, int] = field(default_factory=dict)
     rss_first: dict[str, int] = field(default_factory=dict)
     wall: float = 0.0
+    warm_up: float = 0.0
 
     @property
     def failed(self) -> list[dict]:
@@ -267,6 +270,7 @@ def compute(plan: BatchPlan, todo: list[int], rows: list[dict | None], cache: Re
     from inertia_study.io.fleet.cluster import dask_client
 
     with dask_client(scheduler, workers=workers) as client:
+        warm_up(client, plan, len(todo), result)
         started = time.perf_counter()
         futures = {client.submit(study_recording, plan.jobs[i], key=f"inertia-study-{plan.keys[i]}-{i}", pure=False): i
                    for i in todo}
@@ -289,6 +293,22 @@ def compute(plan: BatchPlan, todo: list[int], rows: list[dict | None], cache: Re
             progress.row = row
             report(progress)
         result.wall = time.perf_counter() - started
+
+
+def warm_up(client, plan: BatchPlan, tasks: int, result: BatchResult) -> None:
+    """Load the robot and the kernels on up to ``tasks`` workers at once, before the recordings' tasks.
+
+    Every worker pays this once whatever it does first; done here, the first recording of each
+    worker is timed alone, and the robot loads are counted in ``result``.
+    """
+    addresses = sorted(client.scheduler_info(n_workers=-1)["workers"])[:tasks]
+    started = time.perf_counter()
+    futures = [client.submit(warm_worker, plan.robot_spec, plan.settings.method, workers=[address],
+                             allow_other_workers=False, pure=False, key=f"inertia-study-warm-up-{address}")
+               for address in addresses]
+    for outcome in client.gather(futures):
+        result.robot_loads += bool(outcome["robot_loaded"])
+    result.warm_up = time.perf_counter() - started
 
 
 def fold(result: BatchResult, outcome: dict) -> None:

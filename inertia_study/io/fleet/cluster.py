@@ -18,17 +18,27 @@ WORKERS_TIMEOUT = 60.0  # [s] to wait for the workers asked for on an existing c
 # again: the statistical profiler (a thread sampling every stack each 10 ms) and glibc's
 # aggressive trimming that Dask sets for its nannies (MALLOC_TRIM_THRESHOLD_, which also turns
 # off malloc's adaptive mmap threshold, so every large temporary is a fresh mmap) slowed such
-# tasks 1.5 to 2 times side by side on a 2-core machine (docs/fleet.md).
-LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+# tasks 1.5 to 2 times side by side on a 2-core machine (docs/fleet.md). The event loops'
+# health check every 20 ms (``admin.tick``) kept an idle 2-worker cluster at 10 % of a core
+# (scheduler, nannies and workers together), 3.6 % at 1 s.
+LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s"}
 UNSET_ENVIRON = ("MALLOC_TRIM_THRESHOLD_",)
 
 
-def spawn_environ() -> dict:
-    """The environment a nanny gives its worker, less what slows the study's tasks."""
+def spawn_environ(workers: int) -> dict:
+    """The environment a nanny gives its worker, less what slows the study's tasks.
+
+    With at least as many single-threaded workers as cores, each worker's compiled kernels
+    get one thread (``NUMBA_NUM_THREADS=1``): the workers are the parallelism, and a kernel
+    pool of idle threads per worker only competes for the cores.
+    """
     import dask
 
     environ = dask.config.get("distributed.nanny.pre-spawn-environ", default={}) or {}
-    return {key: value for key, value in environ.items() if key not in UNSET_ENVIRON}
+    environ = {key: value for key, value in environ.items() if key not in UNSET_ENVIRON}
+    if workers >= machine_cores():
+        environ["NUMBA_NUM_THREADS"] = "1"
+    return environ
 
 
 class ClusterError(InertiaStudyError, ConnectionError):
@@ -77,10 +87,11 @@ def dask_client(scheduler: str | None = None, *, workers: int | None = None,
             text = " ".join(str(err).split())
             raise ClusterError(f"cannot reach the Dask scheduler at {scheduler!r} within {timeout:g} s ({text})") from None
     else:
-        with dask.config.set(LOCAL_WORKER_CONFIG | {"distributed.nanny.pre-spawn-environ": spawn_environ()}):
-            cluster = LocalCluster(n_workers=workers or machine_cores(), threads_per_worker=1, processes=True,
+        count = workers or machine_cores()
+        with dask.config.set(LOCAL_WORKER_CONFIG | {"distributed.nanny.pre-spawn-environ": spawn_environ(count)}):
+            cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=logging.ERROR)
-        client = Client(cluster, set_as_default=False)
+            client = Client(cluster, set_as_default=False)
     try:
         if scheduler is not None and workers:
             try:

@@ -235,10 +235,47 @@ def in_worker() -> bool:
 
 
 def one_thread() -> None:
-    """Run this task's compiled kernels on one thread: the cluster's workers are the parallelism."""
-    import numba
+    """Run this task's compiled kernels on one thread: the cluster's workers are the parallelism.
 
-    numba.set_num_threads(1)  # per calling thread
+    Through :func:`~inertia_study.dynamics.backends.threads.configure_threads`, so the kernels'
+    own first-use default (half the CPUs) does not override it in a worker's first task.
+    """
+    from inertia_study.dynamics.backends.threads import configure_threads
+
+    configure_threads(1)  # numba's setting is per calling thread: set on every task
+
+
+WARM_SAMPLES = 64
+
+
+def warm_worker(spec: RobotSpec, method: str = DEFAULT_METHOD) -> dict:
+    """Load the robot and the compiled kernels on this worker before its first recording (a task).
+
+    Studies a short motion inside the joint limits, so the first recording's task times the
+    recording alone, like every other. Returns ``{"worker", "robot_loaded", "seconds"}``.
+    A robot that does not load here is left for the recordings' tasks to report.
+    """
+    import numpy as np
+
+    started = time.perf_counter()
+    one_thread()
+    try:
+        robot, loaded = worker_robot(spec)
+    except InertiaStudyError:
+        return {"worker": worker_name(), "robot_loaded": False, "seconds": time.perf_counter() - started}
+    t = np.arange(WARM_SAMPLES) * 1e-3
+    lower = np.where(np.isfinite(robot.lower), robot.lower, -1.0)
+    upper = np.where(np.isfinite(robot.upper), robot.upper, 1.0)
+    w = 2 * np.pi * 5.0
+    q = (lower + upper) / 2 + 0.01 * (upper - lower) * np.sin(w * t)[:, None]
+    qd = 0.01 * (upper - lower) * w * np.cos(w * t)[:, None]
+    qdd = -0.01 * (upper - lower) * w**2 * np.sin(w * t)[:, None]
+    try:
+        trajectory = Trajectory(t=t, q=q, qd=qd, qdd=qdd, joint_names=robot.joint_names, source="warm-up")
+        study_coupling(robot, trajectory, method=method)
+    except Exception:  # noqa: BLE001, S110 (only a head start: the first recording does the same work)
+        pass
+    return {"worker": worker_name(), "robot_loaded": loaded, "seconds": time.perf_counter() - started}
 
 
 def study_recording(job: RecordingJob) -> dict:
