@@ -242,11 +242,12 @@ def test_batch_with_a_payload(scheduler, fleet, tmp_path):
     data, out = tmp_path / "data", tmp_path / "out"
     data.mkdir()
     files = [Path(shutil.copy(p, data)) for p in cases["good"] if p.suffix == ".csv"]
+    files.append(Path(shutil.copy(cases["good"][0], data)))  # an MCAP with shuffled names and extra joints
     payload = ["--payload", "12.5@0.01,-0.02,0.08,0.03,0.04,0.02"]
     _, plain_summary, info = batch(data, out, scheduler)
-    assert info["run"]["computed"] == 2
+    assert info["run"]["computed"] == 3
     _, summary, info = batch(data, out, scheduler, *payload)
-    assert info["run"]["computed"] == 2 and info["run"]["cache_hits"] == 0  # another payload: computed again
+    assert info["run"]["computed"] == 3 and info["run"]["cache_hits"] == 0  # another payload: computed again
     assert info["run"]["robot_loads"] <= 2  # the robot with its payload, once per worker
     assert summary["options"]["payload"]["mass"] == 12.5 and plain_summary["options"]["payload"] is None
     assert summary["options"]["payload"]["frame"] == analyze_json(files[0], *payload)["payload"]["frame"]
