@@ -29,7 +29,9 @@ from inertia_study.io.fleet.tasks import (
     peak_rss,
     settings_for,
     study_recording,
+    warm_worker,
 )
+from inertia_study.model.payload import parse_payload, payload_summary
 from inertia_study.model.robot import Robot
 from inertia_study.version import __version__
 
@@ -114,6 +116,7 @@ class BatchResult:
         peak_rss: the largest peak RSS reported by each worker [bytes].
         rss_first: each worker's peak RSS after its first task [bytes].
         wall: seconds from submitting the first task to the last result.
+        warm_up: seconds to load the robot and kernels on the workers before that.
 
     """
 
@@ -126,6 +129,7 @@ class BatchResult:
     peak_rss: dict[str, int] = field(default_factory=dict)
     rss_first: dict[str, int] = field(default_factory=dict)
     wall: float = 0.0
+    warm_up: float = 0.0
 
     @property
     def failed(self) -> list[dict]:
@@ -160,10 +164,28 @@ def check_output_folder(output: Path) -> Path:
     return output
 
 
-def robot_spec_for(spec: str, drives: Path | None, robot: Robot) -> RobotSpec:
-    """The :class:`RobotSpec` of a loaded robot, with the hash of its files."""
+def robot_spec_for(spec: str, drives: Path | None, robot: Robot, *, payload: str | None = None,
+                   payload_frame: str | None = None) -> RobotSpec:
+    """The :class:`RobotSpec` of a loaded robot, with the hash of its files and the payload it carries.
+
+    ``robot`` is the robot as loaded from ``spec`` and ``drives`` (without the payload);
+    ``payload`` is the text :func:`~inertia_study.model.payload.parse_payload` takes, applied
+    by each worker once, when it loads the robot. Both are part of every cache key.
+    """
     parts = [file_fingerprint(robot.source), file_fingerprint(drives)]
-    return RobotSpec(spec=spec, drives=str(drives) if drives else None, fingerprint=":".join(parts))
+    return RobotSpec(spec=spec, drives=str(drives) if drives else None, fingerprint=":".join(parts),
+                     payload=payload, payload_frame=payload_frame)
+
+
+def batch_options(plan: BatchPlan) -> dict:
+    """The ``options`` object of ``summary.json``: robot, drives, payload, frame, method, reading, split."""
+    spec, settings = plan.robot_spec, plan.settings
+    payload = None
+    if spec.payload is not None:
+        payload = payload_summary(parse_payload(spec.payload), spec.payload_frame, plan.robot)
+    return {"robot": spec.spec, "drives": spec.drives, "payload": payload, "frame": settings.frame,
+            "method": settings.method, "reading": dataclasses.asdict(settings.reading), "split": settings.split,
+            "strict_limits": settings.strict_limits}
 
 
 def plan_batch(inputs: Sequence[str | Path], output: Path, *, robot: Robot, robot_spec: RobotSpec,
@@ -248,6 +270,7 @@ def compute(plan: BatchPlan, todo: list[int], rows: list[dict | None], cache: Re
     from inertia_study.io.fleet.cluster import dask_client
 
     with dask_client(scheduler, workers=workers) as client:
+        warm_up(client, plan, len(todo), result)
         started = time.perf_counter()
         futures = {client.submit(study_recording, plan.jobs[i], key=f"inertia-study-{plan.keys[i]}-{i}", pure=False): i
                    for i in todo}
@@ -272,6 +295,22 @@ def compute(plan: BatchPlan, todo: list[int], rows: list[dict | None], cache: Re
         result.wall = time.perf_counter() - started
 
 
+def warm_up(client, plan: BatchPlan, tasks: int, result: BatchResult) -> None:
+    """Load the robot and the kernels on up to ``tasks`` workers at once, before the recordings' tasks.
+
+    Every worker pays this once whatever it does first; done here, the first recording of each
+    worker is timed alone, and the robot loads are counted in ``result``.
+    """
+    addresses = sorted(client.scheduler_info(n_workers=-1)["workers"])[:tasks]
+    started = time.perf_counter()
+    futures = [client.submit(warm_worker, plan.robot_spec, plan.settings.method, workers=[address],
+                             allow_other_workers=False, pure=False, key=f"inertia-study-warm-up-{address}")
+               for address in addresses]
+    for outcome in client.gather(futures):
+        result.robot_loads += bool(outcome["robot_loaded"])
+    result.warm_up = time.perf_counter() - started
+
+
 def fold(result: BatchResult, outcome: dict) -> None:
     """Count one task's outcome into ``result``."""
     worker = outcome["worker"]
@@ -294,4 +333,4 @@ def write_batch(plan: BatchPlan, result: BatchResult) -> list[Path]:
            "failed": len(result.failed), "robot_loads": result.robot_loads, "workers": len(result.workers),
            "client_peak_rss": peak_rss()}
     return write_fleet(plan.output, result.rows, robot=plan.robot, frame=plan.settings.frame, envelope=envelope,
-                       couplings=couplings, worst=worst, run=run)
+                       couplings=couplings, worst=worst, run=run, options=batch_options(plan))
