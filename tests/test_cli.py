@@ -130,3 +130,14 @@ def test_output_file_gets_the_usual_mode(tmp_path):
     mask = os.umask(0)
     os.umask(mask)
     assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~mask
+
+
+def test_json_output_has_no_nan_or_infinity():
+    """A max/min ratio of a zero diagonal is ``null``, so every ``--json`` parses as strict JSON."""
+    from inertia_study.cli.analyze import json_ready
+
+    out = json_ready({"diagonal": {"ratio": [2.0, float("nan"), float("inf")]}, "rows": [(1.0, -float("inf"))], "n": 3})
+    assert out == {"diagonal": {"ratio": [2.0, None, None]}, "rows": [[1.0, None]], "n": 3}
+    result = run("analyze", "--json")
+    assert result.exit_code == 0
+    json.loads(result.stdout, parse_constant=lambda name: pytest.fail(f"{name} in --json"))

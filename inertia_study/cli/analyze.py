@@ -177,7 +177,7 @@ def analyze(
         out["payload"] = payload_summary(carried, payload_frame, robot)
         if sweep is not None:
             out["payload_sweep"] = sweep_summary(sweep, robot, frame)
-        text = json.dumps(out, indent=1)
+        text = json.dumps(json_ready(out), indent=1, allow_nan=False)
     else:
         described = payload_summary(carried, payload_frame, robot)
         header = [] if described is None else [f"payload     {described['description']} in frame {described['frame']}"]
@@ -194,6 +194,17 @@ def analyze(
         check_output(output, inputs=[robot.source, robot.drives.source], force=True)  # existence checked above
         write_text_atomic(output, text + "\n")
         wrote(output)
+
+
+def json_ready(value):
+    """``value`` with every NaN or infinity (a max/min ratio of a zero diagonal) as ``None``: valid JSON."""
+    if isinstance(value, float):
+        return value if value == value and abs(value) != float("inf") else None
+    if isinstance(value, dict):
+        return {key: json_ready(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_ready(item) for item in value]
+    return value
 
 
 def chunk_counter(advance):
