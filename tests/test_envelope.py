@@ -71,3 +71,13 @@ def test_monotonic_buckets_are_exact_and_sparse_series_kept_whole():
     np.testing.assert_array_equal(got_v[:, 0], got_t**2)  # first and last sample of each bucket
     slow = np.arange(10) * 0.1  # one sample per bucket: the series itself
     np.testing.assert_array_equal(envelope(slow, slow[:, None], 0.05)[1][:, 0], slow)
+
+
+def test_abs_argmax_is_the_first_row_of_the_largest_magnitude():
+    from inertia_study.analysis.envelope import abs_argmax
+
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(500, 7))
+    x[10, 2], x[20, 2] = -9.0, 9.0  # a tie in magnitude: the first one
+    np.testing.assert_array_equal(abs_argmax(x), np.argmax(np.abs(x), axis=0))
+    assert abs_argmax(x)[2] == 10

@@ -89,6 +89,21 @@ def _emit(first, last, lo, hi, lo_at, hi_at, count, out_t, out_v, points):
     return points + 2
 
 
+@njit(cache=True, nogil=True)
+def abs_argmax(x: np.ndarray) -> np.ndarray:
+    """Per column of ``x`` ``(k, n)``, the first row where ``|x|`` is largest ``(n,)`` (no temporaries)."""
+    k, n = x.shape
+    at = np.zeros(n, dtype=np.int64)
+    for j in range(n):
+        best = -1.0
+        for s in range(k):
+            v = abs(x[s, j])
+            if v > best:
+                best = v
+                at[j] = s
+    return at
+
+
 class Envelope:
     """The streaming min/max envelope of ``m`` series sharing one time axis.
 

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from inertia_study.analysis.elements import coupling_pairs, frame_elements
-from inertia_study.analysis.envelope import Envelope
+from inertia_study.analysis.envelope import Envelope, abs_argmax
 from inertia_study.dynamics.torque import PARTS, TorqueChunk
 from inertia_study.model.drives import Frame
 from inertia_study.model.robot import Robot
@@ -122,47 +122,46 @@ class RecordedSeries:
                            Envelope(len(pairs), bucket, t0, pairs=pairs, roots=np.arange(n) * (n + 1)),
                            *(Envelope(n, bucket, t0) for _ in range(3))]
         self.torques = torques
-        if torques:
-            self._envelopes.append(Envelope(n * len(TORQUE_SERIES), bucket, t0))
-        self._torque_buffer: np.ndarray | None = None
-        self._torques: tuple[int, np.ndarray] | None = None  # the chunk's start and its TORQUE_SERIES side by side
+        if torques:  # one envelope per series: the chunk's arrays are used as they are, not copied side by side
+            self._envelopes += [Envelope(n, bucket, t0) for _ in TORQUE_SERIES]
+        self._power: np.ndarray | None = None
+        self._torques: tuple[int, dict[str, np.ndarray]] | None = None  # the chunk's start and its series
         self._operating: tuple[int, np.ndarray] | None = None  # the chunk's start and its operating samples
         self._operating_slot = -np.inf
         self._last: tuple[int, DisplayPoints] | None = None
         self.finished: DisplayPoints | None = None
 
     def add_torques(self, samples: slice, chunk: TorqueChunk) -> None:
-        """Take the torques of the chunk ``samples`` (a consumer of :class:`~inertia_study.analysis.torques.TorqueSink`)."""
+        """Take the torques of the chunk ``samples`` (a consumer of :class:`~inertia_study.analysis.torques.TorqueSink`).
+
+        The chunk's arrays are kept as they are (not copied) until the next chunk's torques.
+        """
         n, k = self.robot.n, len(chunk.link)
-        if self._torque_buffer is None or len(self._torque_buffer) < k:
-            self._torque_buffer = np.empty((k, n * len(TORQUE_SERIES)))
-        block = self._torque_buffer[:k]  # valid until the next chunk's torques
-        values = {"motor": chunk.motor, "link": chunk.link, **chunk.parts, "motor_speed": chunk.motor_speed}
-        for number, name in enumerate(TORQUE_SERIES[:-1]):
-            block[:, number * n:(number + 1) * n] = values[name]
-        np.multiply(chunk.motor, chunk.motor_speed, out=block[:, -n:])
-        self._torques = (samples.start, block)
+        if self._power is None or len(self._power) < k:
+            self._power = np.empty((k, n))
+        power = np.multiply(chunk.motor, chunk.motor_speed, out=self._power[:k])
+        values = {"motor": chunk.motor, "link": chunk.link, **chunk.parts, "motor_speed": chunk.motor_speed, "power": power}
+        self._torques = (samples.start, values)
         t = self.trajectory.t[samples]
         slot = np.floor((t - float(self.trajectory.t[0])) * OPERATING_RATE)
         keep = np.r_[slot[0] > self._operating_slot, slot[1:] > slot[:-1]]
         self._operating_slot = float(slot[-1])
         for name in ("motor", "motor_speed", "power"):
-            keep[np.argmax(np.abs(self.torque_values(samples, name)), axis=0)] = True
+            keep[abs_argmax(values[name])] = True
         self._operating = (samples.start, np.flatnonzero(keep))
 
-    def _torque_block(self, samples: slice) -> np.ndarray:
+    def _torque_series(self, samples: slice) -> dict[str, np.ndarray]:
         if self._torques is None or self._torques[0] != samples.start:
             raise RuntimeError(f"the torques of samples {samples.start}.. were not given to the recorded series")
         return self._torques[1]
 
     def torque_values(self, samples: slice, name: str) -> np.ndarray:
         """The series ``name`` of :data:`TORQUE_SERIES` at every sample of the chunk ``samples`` ``(k, n)``."""
-        number, n = TORQUE_SERIES.index(name), self.robot.n
-        return self._torque_block(samples)[:, number * n:(number + 1) * n]
+        return self._torque_series(samples)[name]
 
     def operating_points(self, samples: slice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Whole samples of the chunk for the torque-speed plot: times [s] ``(p,)``, ``w_m`` and ``tau_m`` ``(p, n)``."""
-        self._torque_block(samples)  # the chunk's torques were given
+        self._torque_series(samples)  # the chunk's torques were given
         assert self._operating is not None
         keep = self._operating[1]
         return (self.trajectory.t[samples][keep], self.torque_values(samples, "motor_speed")[keep],
@@ -185,18 +184,25 @@ class RecordedSeries:
             flat = H.reshape(len(H), -1)
             blocks = [flat, flat, traj.q[samples], traj.qd[samples], traj.qdd[samples]]
             if self.torques:
-                blocks.append(self._torque_block(samples))
+                series = self._torque_series(samples)
+                blocks += [series[name] for name in TORQUE_SERIES]
             found = [envelope.add(t, block) for envelope, block in zip(self._envelopes, blocks, strict=True)]
-        points = DisplayPoints(found[0][0], *(values for _, values in found))
+        points = self._points(found)
         self._last = (samples.start, points)
         return points
 
     def finish(self) -> DisplayPoints:
         """The points of the last bucket (computed once)."""
         if self.finished is None:
-            found = [envelope.finish() for envelope in self._envelopes]
-            self.finished = DisplayPoints(found[0][0], *(values for _, values in found))
+            self.finished = self._points([envelope.finish() for envelope in self._envelopes])
         return self.finished
+
+    def _points(self, found: list[tuple[np.ndarray, np.ndarray]]) -> DisplayPoints:
+        """The points from each envelope's ``(times, values)``, the torque series side by side."""
+        values = [v for _, v in found]
+        torques = np.concatenate(values[5:], axis=1) if self.torques else None
+        link, coupling, q, qd, qdd = values[:5]
+        return DisplayPoints(found[0][0], link, coupling, q, qd, qdd, torques=torques)
 
     def frame(self, points: DisplayPoints, frame: str, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """Elements ``(rows, cols)`` of ``frame`` at the points ``(p, len(rows))``: link elements times the scale."""
