@@ -213,11 +213,18 @@ class BulkMcapWriter:
             return self._compress_parts(parts, size)
 
     def _compress_parts(self, parts: Sequence[np.ndarray], size: int) -> bytes:
+        """One zstd frame of the parts, one after the other.
+
+        ``ZstdCompressor.compress`` releases the GIL while it works; a ``compressobj`` holds
+        it (measured: the study's thread ran at half speed beside it), so the parts are
+        joined first (one copy of about a megabyte).
+        """
         compressor = getattr(self._local, "compressor", None)
         if compressor is None:
             compressor = self._local.compressor = zstandard.ZstdCompressor(level=self._level, write_checksum=True)
-        stream = compressor.compressobj(size=size)
-        return b"".join([*(stream.compress(part.data.cast("B")) for part in parts), stream.flush()])
+        data = parts[0] if len(parts) == 1 else np.concatenate([np.ravel(part) for part in parts])
+        assert data.nbytes == size
+        return compressor.compress(data)
 
     def _write_chunk(self, compressing: Future, size: int, log_times, offsets: dict[int, np.ndarray],
                      start: int, end: int) -> None:
