@@ -11,7 +11,7 @@ Two layouts (docs/recordings.md):
   than a bucket. About 20x smaller than ``lossless`` for 1 kHz data.
 * ``lossless``: every series at every sample, float64.
 
-With torques (:meth:`RecordedSeries.add_torques`, fed by
+With torques (:meth:`RecordedSeries.add_torques`, fed through the recordings' writer thread by
 :class:`~inertia_study.analysis.torques.TorqueSink`), the series :data:`TORQUE_SERIES` (motor
 and link torque, its parts, motor speed and power) are recorded like the joints: envelopes
 in ``display``, every sample in ``lossless``. The torque-speed plot needs true pairs, not
