@@ -16,7 +16,9 @@ process so that its peak RSS is its own, and there, on the same samples, the two
   the same folder (the I/O reference).
 
 Variants: ``study`` (statistics and torques, no files), ``display`` (both recordings, the default layout),
-``lossless`` (both recordings, every series at every sample). Before each, the files of the
+``lossless`` (both recordings, every series at every sample); a variant with ``-h`` after its
+name (``study-h``, ``display-h``) leaves the torques out: H, its statistics and its series
+only, what ``analyze`` ran before it computed torques. Before each, the files of the
 one before are deleted and written back (``os.sync``). Sizes are also given per hour of
 trajectory (they are proportional to its length).
 """
@@ -116,9 +118,11 @@ def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
     from inertia_study.trajectory.trajectory import Trajectory
 
     fix_heap_threshold()  # as the command line does at start-up
+    layout, _, only_h = variant.partition("-")
+    with_torques = only_h != "h"
     samples = int(hours * 3600 * rate)
     robot, trajectory = ur5_trajectory(samples, rate)
-    files = variant != "study"
+    files = layout != "study"
     mcap, rrd = (out / "bench.mcap", out / "bench.rrd") if files else (None, None)
     warm = slice(0, 2000)
     short = Trajectory(t=trajectory.t[warm], q=trajectory.q[warm], qd=trajectory.qd[warm], qdd=trajectory.qdd[warm],
@@ -126,25 +130,27 @@ def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
     if files:  # compile the kernels (cached on disk) and start rerun once, outside the timing
         torques = TorqueSink(robot, short)
         with open_recordings(robot, short, mcap=out / "warm.mcap", rrd=out / "warm.rrd", frame="paper",
-                             layout=variant, torques=torques) as sinks:
+                             layout=layout, torques=torques) as sinks:
             study_inertia(robot, short, sinks=[torques, *sinks])
         for path in out.glob("warm.*"):
             path.unlink()
     study_inertia(robot, short, sinks=[TorqueSink(robot, short)])
     start = time.perf_counter()
-    torques = TorqueSink(robot, trajectory)
+    torques = TorqueSink(robot, trajectory) if with_torques else None
+    extra = [torques] if torques is not None else []
     if not files:
-        stats = study_inertia(robot, trajectory, sinks=[torques])
+        stats = study_inertia(robot, trajectory, sinks=extra)
     else:
         check_recordings(mcap=mcap, rrd=rrd, inputs=[robot.source], force=True)
         metadata = run_metadata(robot, trajectory, trajectory_path=None, frame="paper", method="crba-batched",
                                 frame_meanings=FRAME_MEANING, command_line="benchmarks/bench_recordings.py",
-                                loads=torques.model)
+                                loads=None if torques is None else torques.model)
         with open_recordings(robot, trajectory, mcap=mcap, rrd=rrd, frame="paper", metadata=metadata,
-                             attachments=recording_attachments(robot, None), layout=variant,
+                             attachments=recording_attachments(robot, None), layout=layout,
                              time_origin_ns=1_767_225_600 * 10**9, torques=torques) as sinks:
-            stats = study_inertia(robot, trajectory, sinks=[torques, *sinks])
-    torques.result()
+            stats = study_inertia(robot, trajectory, sinks=[*extra, *sinks])
+    if torques is not None:
+        torques.result()
     stats.referred(robot.drives, "paper")
     wall = time.perf_counter() - start
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
