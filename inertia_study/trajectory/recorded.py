@@ -32,7 +32,11 @@ from inertia_study.trajectory.trajectory import (
     GAP_FACTOR,
     MAX_VALUE,
     Trajectory,
+    first_beyond,
+    fit_threads,
     make_trajectory,
+    run_parts,
+    use_compiled,
 )
 
 VELOCITY_TOLERANCE = 0.1  # relative disagreement between message velocities and positions
@@ -77,10 +81,10 @@ class Recording:
 
 def choose_time(recording: Recording, mode: str) -> tuple[list[np.ndarray], str | None]:
     """Per-series times [ns] for ``mode`` (auto, header, log), and a note when auto falls back."""
-    headers = np.concatenate([s.header_ns for s in recording.series])
-    logs = np.concatenate([s.log_ns for s in recording.series])
+    headers = _joined([s.header_ns for s in recording.series])  # one series: its own array, not a copy
+    logs = _joined([s.log_ns for s in recording.series])
     zero_headers = int(np.count_nonzero(headers == 0))
-    if not headers.any() and not logs.any():
+    if zero_headers == len(headers) and not logs.any():
         raise TrajectoryError(f"{recording.source}: timestamps are zero everywhere (header stamps and log times)")
     if mode == "header" and zero_headers:
         raise TrajectoryError(
@@ -97,6 +101,10 @@ def choose_time(recording: Recording, mode: str) -> tuple[list[np.ndarray], str 
         which = "all" if zero_headers == len(headers) else f"{zero_headers} of {len(headers)}"
         note = f"header stamps are zero in {which} messages: using the log time"
     return [s.log_ns for s in recording.series], note
+
+
+def _joined(arrays: list[np.ndarray]) -> np.ndarray:
+    return arrays[0] if len(arrays) == 1 else np.concatenate(arrays)
 
 
 def match_names(recording: Recording, joint_names: tuple[str, ...], fix: dict[str, float]) -> list[str]:
@@ -137,42 +145,65 @@ def assemble(recording: Recording, times: list[np.ndarray], joint_names: tuple[s
 
 
 def _columns(values: list[np.ndarray], names: list[tuple[str, ...]], joint_names, fix) -> np.ndarray:
-    """Stack per-series arrays ``(m_s, k_s)`` into one ``(M, n)`` in model order."""
+    """Stack per-series arrays ``(m_s, k_s)`` into one ``(M, n)`` in model order.
+
+    One series whose columns are the model's joints in its order is returned as it is (no copy).
+    """
+    if len(values) == 1 and not fix and tuple(names[0]) == tuple(joint_names) and values[0].dtype == np.float64:
+        return values[0]
     out = np.empty((sum(len(v) for v in values), len(joint_names)))
     for i, joint in enumerate(joint_names):
         if joint in fix:
             out[:, i] = fix[joint]
-            continue
-        row = 0
-        for v, n in zip(values, names):
-            out[row:row + len(v), i] = v[:, n.index(joint)]
-            row += len(v)
+    row = 0
+    for v, n in zip(values, names):
+        columns = np.array([-1 if joint in fix else n.index(joint) for joint in joint_names], np.int64)
+        if use_compiled(len(v)):
+            from inertia_study.trajectory.compiled import copy_columns
+
+            copy_columns(v, columns, out, row)  # row by row: no strided pass per column
+        else:
+            for i, column in enumerate(columns.tolist()):
+                if column >= 0:
+                    out[row:row + len(v), i] = v[:, column]
+        row += len(v)
     return out
 
 
 def _concatenate(recording: Recording, times: list[np.ndarray], joint_names, fix):
     series = recording.series
     names = [s.names for s in series]
-    t_ns = np.concatenate(times)
+    t_ns = _joined(times)
     q = _columns([s.position for s in series], names, joint_names, fix)
     qd = None
     velocities = [s.velocity for s in series if s.velocity is not None]
     if len(velocities) == len(series):
         qd = _columns(velocities, names, joint_names, {j: 0.0 for j in fix})
     notes = []
-    backwards = sum(int(np.count_nonzero(np.diff(t) < 0)) for t in times)  # in reading order
+    backwards = sum(_steps(t)[0] for t in times)  # in reading order
     if backwards:
         notes.append(f"{backwards} message(s) out of time order: sorted")
-    if np.any(np.diff(t_ns) < 0):  # out of order, or several layouts to interleave
+    if (backwards if len(times) == 1 else _steps(t_ns)[0]):  # out of order, or several layouts to interleave
         order = np.argsort(t_ns, kind="stable")
         t_ns, q = t_ns[order], q[order]
         qd = qd[order] if qd is not None else None
-    keep = np.concatenate([[True], np.diff(t_ns) > 0])
-    if not keep.all():
+    if _steps(t_ns)[1]:
+        keep = np.concatenate([[True], np.diff(t_ns) > 0])
         notes.append(f"dropped {int(np.count_nonzero(~keep))} message(s) with a repeated time stamp (kept the first)")
         t_ns, q = t_ns[keep], q[keep]
         qd = qd[keep] if qd is not None else None
     return t_ns, q, qd, notes
+
+
+def _steps(t_ns: np.ndarray) -> tuple[int, int]:
+    """How many steps of ``t_ns`` go backwards, and how many repeat a stamp."""
+    if use_compiled(len(t_ns)):
+        from inertia_study.trajectory.compiled import step_counts
+
+        backwards, repeats = step_counts(t_ns)
+        return int(backwards), int(repeats)
+    steps = np.diff(t_ns)
+    return int(np.count_nonzero(steps < 0)), int(np.count_nonzero(steps == 0))
 
 
 def _merge(recording: Recording, times: list[np.ndarray], joint_names, fix):
@@ -208,9 +239,9 @@ def _merge(recording: Recording, times: list[np.ndarray], joint_names, fix):
 
 def check_finite(t: np.ndarray, values: np.ndarray, joint_names: tuple[str, ...], what: str, source: str) -> None:
     """Raise on the first NaN, infinite or absurd (beyond ``MAX_VALUE``) value, naming the joint and time."""
-    bad = ~(np.abs(values) <= MAX_VALUE)
-    if bad.any():
-        k, i = np.argwhere(bad)[0]
+    found = first_beyond(values, MAX_VALUE)
+    if found is not None:
+        k, i = found
         beyond = f", beyond the limit of {MAX_VALUE:g}" if np.isfinite(values[k, i]) else ""
         raise TrajectoryError(f"{source}: {what} of joint {joint_names[i]!r} is {values[k, i]:.6g} at t = {t[k]:.6g} s{beyond}")
 
@@ -225,6 +256,15 @@ def gap_note(t: np.ndarray) -> str | None:
     worst = int(gaps[np.argmax(steps[gaps])])
     return (f"{gaps.size} gap(s) longer than {GAP_FACTOR:g} x the median period ({median * 1e3:.4g} ms); "
             f"the longest {steps[worst]:.4g} s after t = {t[worst]:.6g} s")
+
+
+def seconds_since(t_ns: np.ndarray) -> np.ndarray:
+    """``(t_ns - t_ns[0]) * 1e-9`` [s] (one pass when compiled)."""
+    if use_compiled(len(t_ns)):
+        from inertia_study.trajectory.compiled import seconds_since_first
+
+        return seconds_since_first(t_ns)
+    return (t_ns - t_ns[0]) * 1e-9
 
 
 def resample(t: np.ndarray, q: np.ndarray, qd: np.ndarray | None, period: float, *, context: str = ""):
@@ -243,7 +283,7 @@ def resample(t: np.ndarray, q: np.ndarray, qd: np.ndarray | None, period: float,
     return grid, interp(q), (interp(qd) if qd is not None else None)
 
 
-def velocity_consistency(t: np.ndarray, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+def velocity_consistency(t: np.ndarray, q: np.ndarray, qd: np.ndarray, *, compiled: bool | None = None) -> np.ndarray:
     """Per joint, how far the velocities' integral strays from the positions ``(n,)``.
 
     Values up to 1 mean consistent.
@@ -254,7 +294,18 @@ def velocity_consistency(t: np.ndarray, q: np.ndarray, qd: np.ndarray) -> np.nda
     estimated from second differences (``rms(d2 q) / sqrt(6)`` for white noise). A wrong
     sign gives about ``2 / VELOCITY_TOLERANCE = 20``, wrong units far more; a joint at rest
     with noisy positions and zero velocity about 1/3.
+
+    ``compiled``: the compiled loop (:func:`inertia_study.trajectory.compiled.velocity_spread`,
+    one pass per sum over every joint, no temporaries), the numpy route (``False``; the same
+    numbers bit for bit), or by the number of samples (``None``).
     """
+    if compiled if compiled is not None else use_compiled(len(t)):
+        from inertia_study.trajectory.compiled import velocity_spread
+
+        groups = np.array_split(np.arange(q.shape[1]), min(fit_threads(), q.shape[1]))
+        return np.concatenate(run_parts(lambda joints: velocity_spread(t, q[:, joints], qd[:, joints],
+                                                                       CONSISTENCY_BASELINE, VELOCITY_TOLERANCE),
+                                        groups))
     m = min(CONSISTENCY_BASELINE, len(t) - 1)
     dt = np.diff(t)
     spread = np.empty(q.shape[1])
@@ -312,7 +363,7 @@ def recording_trajectory(
     t_ns, q, qd, assembly_notes = assemble(recording, times, joint_names, fix)
     notes += assembly_notes
     del recording, times  # the decoded messages are no longer needed
-    t = (t_ns - t_ns[0]) * 1e-9
+    t = seconds_since(t_ns)
     first_ns = int(t_ns[0])
     del t_ns
     if start is not None or end is not None:

@@ -7,6 +7,8 @@ for prismatic joints).
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -72,25 +74,51 @@ def check_time(t: np.ndarray, context: str = "") -> None:
     """Raise unless ``t`` has at least 2 finite, strictly increasing samples."""
     if t.ndim != 1 or len(t) < 2:
         raise TrajectoryError(f"{context}a trajectory needs at least 2 samples, found {t.size}")
-    if not np.all(np.isfinite(t)):
-        k = int(np.flatnonzero(~np.isfinite(t))[0])
-        raise TrajectoryError(f"{context}time is not finite at sample {k}")
-    steps = np.diff(t)
-    if np.any(steps <= 0):
-        k = int(np.flatnonzero(steps <= 0)[0]) + 1
+    if use_compiled(len(t)):
+        from inertia_study.trajectory.compiled import time_faults
+
+        bad, backwards, small = time_faults(t, MIN_STEP)  # one pass, no temporaries
+        steps = None
+    else:
+        steps = np.diff(t)
+        bad = int(np.flatnonzero(~np.isfinite(t))[0]) if not np.all(np.isfinite(t)) else -1
+        backwards = int(np.flatnonzero(steps <= 0)[0]) + 1 if np.any(steps <= 0) else -1
+        small = int(np.flatnonzero(steps < MIN_STEP)[0]) + 1 if np.any(steps < MIN_STEP) else -1
+    if bad >= 0:
+        raise TrajectoryError(f"{context}time is not finite at sample {bad}")
+    if backwards >= 0:
+        k = backwards
         raise TrajectoryError(
             f"{context}time must be strictly increasing: sample {k} at t = {t[k]:.9g} s follows t = {t[k - 1]:.9g} s"
         )
-    if np.any(steps < MIN_STEP):
-        k = int(np.flatnonzero(steps < MIN_STEP)[0]) + 1
+    if small >= 0:
+        k = small
         raise TrajectoryError(
             f"{context}time steps must be at least {MIN_STEP:g} s: sample {k} at t = {t[k]:.9g} s comes "
-            f"{steps[k - 1]:.3g} s after the one before (are the times in seconds?)"
+            f"{t[k] - t[k - 1] if steps is None else steps[k - 1]:.3g} s after the one before (are the times in seconds?)"
         )
 
 
+def first_beyond(values: np.ndarray, limit: float) -> tuple[int, int] | None:
+    """The first ``(sample, axis)`` of ``values`` ``(T, n)`` (row-major order) where ``|value| <= limit`` fails (NaN too)."""
+    if use_compiled(len(values)):
+        from inertia_study.trajectory.compiled import first_beyond as scan
+
+        k, axis = scan(values, limit)
+        return (int(k), int(axis)) if k >= 0 else None
+    bad = ~(np.abs(values) <= limit)
+    if not bad.any():
+        return None
+    k, axis = np.argwhere(bad)[0]
+    return int(k), int(axis)
+
+
+FINITE = float(np.finfo(float).max)  # |x| <= FINITE: x is finite
+
+
 def local_polynomial_derivatives(
-    t: np.ndarray, q: np.ndarray, *, half_width: int = DERIVATIVE_HALF_WIDTH, degree: int = DERIVATIVE_DEGREE
+    t: np.ndarray, q: np.ndarray, *, half_width: int = DERIVATIVE_HALF_WIDTH, degree: int = DERIVATIVE_DEGREE,
+    compiled: bool | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """First and second derivatives by local least-squares polynomials (Savitzky-Golay).
 
@@ -103,29 +131,89 @@ def local_polynomial_derivatives(
     each stretch between gaps is fitted on its own with its windows sliding inwards at its
     ends, so a gap of an hour cannot make the normal equations ill-conditioned.
 
-    Vectorised over samples: the normal equations ``G c = V^T y`` (``G`` the Hankel matrix
-    of the moments of the window's time offsets) are solved by a Cholesky factorisation
-    written out for the small ``(degree + 1)`` system, on whole arrays of samples at once.
+    The normal equations ``G c = V^T y`` (``G`` the Hankel matrix of the moments of the
+    window's time offsets) are solved by a Cholesky factorisation written out for the small
+    ``(degree + 1)`` system: in one compiled pass over the samples
+    (:func:`inertia_study.trajectory.compiled.fit_stretch`, no temporaries, parts of long
+    stretches on :func:`fit_threads` threads), or with ``compiled=False`` by the same
+    arithmetic vectorised with numpy over whole arrays of samples: the same numbers bit for
+    bit (the reference the compiled loop is tested against). By default (``None``) the
+    compiled loop runs from :data:`COMPILED_FROM` samples on (below, numba's import would
+    cost more than it saves).
 
     Args:
         t: times ``(T,)`` [s], strictly increasing.
         q: positions ``(T, n)``.
         half_width: samples either side of the centre.
         degree: polynomial degree (at least 2; reduced when there are too few samples).
+        compiled: the compiled loop, the numpy route, or ``None``: by the number of samples.
 
     Returns:
         ``(qd, qdd)``, each ``(T, n)``.
 
     """
     steps = np.diff(t)
-    gaps = np.flatnonzero(steps > GAP_FACTOR * np.median(steps)) + 1 if len(t) > 2 else np.zeros(0, int)
-    if gaps.size:
-        qd, qdd = np.zeros_like(q, dtype=float), np.zeros_like(q, dtype=float)
-        for lo, hi in zip(np.r_[0, gaps], np.r_[gaps, len(t)]):
-            if hi - lo >= 2:  # an isolated sample between gaps keeps zero derivatives
-                qd[lo:hi], qdd[lo:hi] = _derivatives(t[lo:hi], q[lo:hi], half_width, degree)
-        return qd, qdd
-    return _derivatives(t, q, half_width, degree)
+    median = float(np.median(steps)) if len(t) > 1 else 0.0
+    gaps = np.flatnonzero(steps > GAP_FACTOR * median) + 1 if len(t) > 2 else np.zeros(0, int)
+    if not (compiled if compiled is not None else use_compiled(len(t))):
+        if gaps.size:
+            qd, qdd = np.zeros_like(q, dtype=float), np.zeros_like(q, dtype=float)
+            for lo, hi in zip(np.r_[0, gaps], np.r_[gaps, len(t)]):
+                if hi - lo >= 2:  # an isolated sample between gaps keeps zero derivatives
+                    qd[lo:hi], qdd[lo:hi] = _derivatives(t[lo:hi], q[lo:hi], half_width, degree)
+            return qd, qdd
+        return _derivatives(t, q, half_width, degree)
+    from inertia_study.trajectory.compiled import fit_stretch
+
+    y = q if q.dtype == np.float64 else q.astype(float)
+    qd, qdd = np.empty(q.shape), np.empty(q.shape)
+    parts = []
+    for lo, hi in zip(np.r_[0, gaps].tolist(), np.r_[gaps, len(t)].tolist()):
+        if hi - lo < 2:
+            qd[lo:hi] = qdd[lo:hi] = 0.0  # an isolated sample between gaps keeps zero derivatives
+            continue
+        scale = median if not gaps.size else float(np.median(steps[lo:hi - 1]))  # keeps the normal equations well conditioned
+        cuts = np.linspace(lo, hi, min(fit_threads(), max(1, (hi - lo) // _PART)) + 1).astype(int)
+        parts += [(lo, hi, int(a), int(b), scale) for a, b in zip(cuts[:-1], cuts[1:])]
+
+    def fit(part) -> None:
+        lo, hi, a, b, scale = part
+        fit_stretch(t, y, lo, hi, a, b, half_width, degree, scale, scale**2, qd, qdd)
+
+    run_parts(fit, parts)
+    return qd, qdd
+
+
+def run_parts(function, parts: list) -> list:
+    """``[function(part) for part in parts]``, on :func:`fit_threads` threads when there are several parts.
+
+    For compiled loops that release the GIL (:mod:`.compiled`).
+    """
+    if len(parts) < 2:
+        return [function(part) for part in parts]
+    with ThreadPoolExecutor(max_workers=fit_threads(), thread_name_prefix="trajectory") as pool:
+        return list(pool.map(function, parts))
+
+
+_PART = 1 << 18  # samples: a stretch is cut into parts of at least this many for threads
+COMPILED_FROM = 1 << 14  # samples: shorter trajectories are built with numpy (the same numbers)
+
+
+def use_compiled(samples: int) -> bool:
+    """Whether to build a trajectory of ``samples`` with the compiled loops (:mod:`.compiled`)."""
+    return samples >= COMPILED_FROM
+
+
+def fit_threads() -> int:
+    """Threads that fit the derivatives of a long trajectory: the CPUs the process may use, at most 2.
+
+    The fit is independent per sample, so the parts need no barrier but the end.
+    """
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(2, cpus))
 
 
 def _derivatives(t: np.ndarray, q: np.ndarray, half_width: int, degree: int) -> tuple[np.ndarray, np.ndarray]:
@@ -220,18 +308,26 @@ def make_trajectory(
     """
     context = f"{source}: " if source else ""
     check_time(t, context)
+    within = set()  # the given arrays already known to be within MAX_MAGNITUDE (so finite)
     for name, array in (("q", q), ("qd", qd), ("qdd", qdd)):
         if array is not None and array.shape != (len(t), len(joint_names)):
             raise TrajectoryError(
                 f"{context}{name} has shape {array.shape}, expected ({len(t)}, {len(joint_names)}) for joints "
                 f"{', '.join(joint_names)}"
             )
-        if array is not None and not np.all(np.isfinite(array)):
-            k, axis = np.argwhere(~np.isfinite(array))[0]
+        if array is None or first_beyond(array, MAX_MAGNITUDE) is None:
+            within.add(name)  # one pass answers both checks
+            continue
+        found = first_beyond(array, FINITE)
+        if found is not None:
+            k, axis = found
             raise TrajectoryError(f"{context}{name} of joint {joint_names[axis]!r} is not finite at sample {k}")
+    given = {"q": q, "qd": qd, "qdd": qdd}
     with np.errstate(all="ignore"):  # an overflow is found and named below
         qd, qdd, how = _derive(t, q, qd, qdd, half_width)
-    check_magnitudes(t, {"q": q, "qd": qd, "qdd": qdd}, joint_names, context, derived=how != "given")
+    arrays = {name: array for name, array in (("q", q), ("qd", qd), ("qdd", qdd))
+              if not (name in within and array is given[name])}  # derived ones, and given ones beyond the limit
+    check_magnitudes(t, arrays, joint_names, context, derived=how != "given")
     return Trajectory(t=t, q=q, qd=qd, qdd=qdd, joint_names=tuple(joint_names), source=source, derivatives=how)
 
 
@@ -257,9 +353,9 @@ def check_magnitudes(t: np.ndarray, arrays: dict[str, np.ndarray], joint_names: 
                      derived: bool) -> None:
     """Raise unless every value is finite and within :data:`MAX_MAGNITUDE` (no motion has more)."""
     for name, array in arrays.items():
-        bad = ~(np.abs(array) <= MAX_MAGNITUDE)
-        if bad.any():
-            k, axis = np.argwhere(bad)[0]
+        found = first_beyond(array, MAX_MAGNITUDE)
+        if found is not None:
+            k, axis = found
             how = " once derived from the positions" if derived and name != "q" else ""
             raise TrajectoryError(
                 f"{context}{name} of joint {joint_names[axis]!r} is {array[k, axis]:.3g} at sample {k} "
