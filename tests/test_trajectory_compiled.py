@@ -13,7 +13,11 @@ import pytest
 from inertia_study.errors import TrajectoryError
 from inertia_study.trajectory import compiled, trajectory
 from inertia_study.trajectory.recorded import velocity_consistency
-from inertia_study.trajectory.trajectory import local_polynomial_derivatives, make_trajectory
+from inertia_study.trajectory.trajectory import (
+    local_polynomial_derivatives,
+    local_polynomial_slope,
+    make_trajectory,
+)
 
 JOINTS = ("a", "b", "c", "d")
 
@@ -41,6 +45,8 @@ def test_fit_equals_the_numpy_route(rng, samples, half_width):
     found = local_polynomial_derivatives(t, q, half_width=half_width, compiled=True)
     for e, f in zip(expected, found):
         assert_same(e, f)
+    assert_same(expected[0], local_polynomial_slope(t, q, half_width=half_width, compiled=True))
+    assert_same(expected[0], local_polynomial_slope(t, q, half_width=half_width, compiled=False))
 
 
 def test_fit_in_parts_on_threads_equals_one_part(rng, monkeypatch):
@@ -61,15 +67,20 @@ def test_velocity_spread_equals_the_numpy_route(rng, samples):
     assert_same(velocity_consistency(t, q, qd, compiled=False), velocity_consistency(t, q, qd, compiled=True))
 
 
-def test_value_checks_equal_numpy(rng):
+def test_value_checks_equal_numpy(rng, monkeypatch):
     values = rng.standard_normal((5000, 3))
-    assert compiled.first_beyond(values, 1e12) == (-1, -1)
-    for k, i, bad in [(4999, 2, np.nan), (1234, 1, np.inf), (3, 0, 2e12), (1025, 2, -np.inf)]:
+    assert trajectory.first_beyond(values, 1e12) is None
+    for k, i, bad in [(4999, 2, np.nan), (1234, 1, np.inf), (3, 0, 2e12), (1365, 1, -np.inf)]:
         copy = values.copy()
         copy[k, i] = bad
         copy[k + 1:, :] = np.nan  # later ones do not count
         expected = tuple(np.argwhere(~(np.abs(copy) <= 1e12))[0])
-        assert compiled.first_beyond(copy, 1e12) == expected == (k, i)
+        assert trajectory.first_beyond(copy, 1e12) == expected == (k, i)
+        monkeypatch.setattr(trajectory, "COMPILED_FROM", 0)
+        assert trajectory.first_beyond(copy, 1e12) == expected
+        assert trajectory.first_beyond(copy[:, 1:], 1e12) == (tuple(np.argwhere(~(np.abs(copy[:, 1:]) <= 1e12))[0])
+                                                              if i else (k + 1, 0))  # a strided view: numpy's route
+        monkeypatch.undo()
     t = np.array([0.0, 1.0, 1.0, 1.0 + 1e-12, np.nan, 3.0])
     assert compiled.time_faults(t, 1e-9) == (4, 2, 2)
     t_ns = np.array([5, 7, 7, 6, 9, 9, 9], np.int64)

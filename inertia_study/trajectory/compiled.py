@@ -24,7 +24,7 @@ _SAMPLES = 8  # samples fitted side by side: each step loops over them (independ
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def fit_stretch(t, y, lo, hi, a, b, half_width, degree, scale, scale2, d1, d2):  # pragma: no cover - compiled
+def fit_stretch(t, y, lo, hi, a, b, half_width, degree, scale, scale2, d1, d2, second):  # pragma: no cover - compiled
     """Local least-squares polynomial derivatives of ``y[a:b]`` into ``d1[a:b]``, ``d2[a:b]``.
 
     The samples ``lo <= a <= b <= hi`` are of the stretch ``t[lo:hi]``, which has no gap
@@ -34,15 +34,16 @@ def fit_stretch(t, y, lo, hi, a, b, half_width, degree, scale, scale2, d1, d2): 
     ``(t_j - t_i) / scale``; the normal equations (a Hankel matrix of moments) are solved by
     Cholesky for the first and second coefficients. ``d1 = c_1 / scale`` and
     ``d2 = 2 c_2 / scale2`` (zero for a degree below 2). ``y`` and the outputs are
-    ``(T, n)``. :data:`_SAMPLES` samples go through each step together (the last block
-    repeats its last sample, not stored).
+    ``(T, n)``; without ``second`` only ``d1`` is computed (``d2`` is left as it is).
+    :data:`_SAMPLES` samples go through each step together (the last block repeats its
+    last sample, not stored).
     """
     count = hi - lo
     width = min(2 * half_width + 1, count)
     degree = min(degree, width - 1)
     half = width // 2
     size = degree + 1
-    rows = 2 if degree >= 2 else 1
+    rows = 2 if degree >= 2 and second else 1
     n = y.shape[1]
     B = _SAMPLES
     start = np.empty(B, np.int64)
@@ -126,7 +127,7 @@ def fit_stretch(t, y, lo, hi, a, b, half_width, degree, scale, scale2, d1, d2): 
                         d1[lo + first + v, c] = acc[v] / scale
                     else:
                         d2[lo + first + v, c] = 2.0 * acc[v] / scale2
-            if rows == 1:
+            if second and rows == 1:
                 for v in range(stored):
                     d2[lo + first + v, c] = 0.0
 
@@ -284,25 +285,23 @@ def velocity_spread(t, q, qd, baseline, tolerance):  # pragma: no cover - compil
     return spread
 
 
-_ROWS = 1024  # rows checked as a block without a branch per value, then searched if one is bad
+_RUN = 4096  # values checked as a block without a branch per value, then searched if one is bad
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def first_beyond(values, limit):  # pragma: no cover - compiled
-    """The first ``(row, column)`` in row-major order where ``not |value| <= limit`` (NaN too), else ``(-1, -1)``."""
-    count, n = values.shape
-    for lo in range(0, count, _ROWS):
-        hi = min(count, lo + _ROWS)
+    """The first index of ``values`` (1-D) where ``not |value| <= limit`` (NaN too), else -1."""
+    count = values.shape[0]
+    for lo in range(0, count, _RUN):
+        hi = min(count, lo + _RUN)
         good = 0
         for k in range(lo, hi):
-            for i in range(n):
-                good += abs(values[k, i]) <= limit  # a count: a reduction the compiler vectorises
-        if good != (hi - lo) * n:
+            good += abs(values[k]) <= limit  # a count: a reduction the compiler vectorises
+        if good != hi - lo:
             for k in range(lo, hi):
-                for i in range(n):
-                    if not abs(values[k, i]) <= limit:
-                        return k, i
-    return -1, -1
+                if not abs(values[k]) <= limit:
+                    return k
+    return -1
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

@@ -33,9 +33,7 @@ from inertia_study.trajectory.trajectory import (
     MAX_VALUE,
     Trajectory,
     first_beyond,
-    fit_threads,
     make_trajectory,
-    run_parts,
     use_compiled,
 )
 
@@ -302,10 +300,7 @@ def velocity_consistency(t: np.ndarray, q: np.ndarray, qd: np.ndarray, *, compil
     if compiled if compiled is not None else use_compiled(len(t)):
         from inertia_study.trajectory.compiled import velocity_spread
 
-        groups = np.array_split(np.arange(q.shape[1]), min(fit_threads(), q.shape[1]))
-        return np.concatenate(run_parts(lambda joints: velocity_spread(t, q[:, joints], qd[:, joints],
-                                                                       CONSISTENCY_BASELINE, VELOCITY_TOLERANCE),
-                                        groups))
+        return velocity_spread(t, q, qd, CONSISTENCY_BASELINE, VELOCITY_TOLERANCE)
     m = min(CONSISTENCY_BASELINE, len(t) - 1)
     dt = np.diff(t)
     spread = np.empty(q.shape[1])

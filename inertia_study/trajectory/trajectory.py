@@ -101,11 +101,11 @@ def check_time(t: np.ndarray, context: str = "") -> None:
 
 def first_beyond(values: np.ndarray, limit: float) -> tuple[int, int] | None:
     """The first ``(sample, axis)`` of ``values`` ``(T, n)`` (row-major order) where ``|value| <= limit`` fails (NaN too)."""
-    if use_compiled(len(values)):
+    if use_compiled(len(values)) and values.ndim == 2 and values.flags.c_contiguous:
         from inertia_study.trajectory.compiled import first_beyond as scan
 
-        k, axis = scan(values, limit)
-        return (int(k), int(axis)) if k >= 0 else None
+        at = int(scan(values.reshape(-1), limit))  # row-major: the first sample first
+        return divmod(at, values.shape[1]) if at >= 0 else None
     bad = ~(np.abs(values) <= limit)
     if not bad.any():
         return None
@@ -163,14 +163,36 @@ def local_polynomial_derivatives(
                     qd[lo:hi], qdd[lo:hi] = _derivatives(t[lo:hi], q[lo:hi], half_width, degree)
             return qd, qdd
         return _derivatives(t, q, half_width, degree)
+    return _fit(t, q, steps, median, gaps, half_width, degree, second=True)
+
+
+def local_polynomial_slope(t: np.ndarray, y: np.ndarray, *, half_width: int = DERIVATIVE_HALF_WIDTH,
+                           degree: int = DERIVATIVE_DEGREE, compiled: bool | None = None) -> np.ndarray:
+    """The first derivative of :func:`local_polynomial_derivatives` alone ``(T, n)`` (the same numbers).
+
+    The compiled loop then solves for one coefficient and allocates one array (``qdd`` from
+    given ``qd`` needs no second derivative of ``qd``).
+    """
+    if not (compiled if compiled is not None else use_compiled(len(t))):
+        return local_polynomial_derivatives(t, y, half_width=half_width, degree=degree, compiled=False)[0]
+    steps = np.diff(t)
+    median = float(np.median(steps)) if len(t) > 1 else 0.0
+    gaps = np.flatnonzero(steps > GAP_FACTOR * median) + 1 if len(t) > 2 else np.zeros(0, int)
+    return _fit(t, y, steps, median, gaps, half_width, degree, second=False)[0]
+
+
+def _fit(t, q, steps, median: float, gaps, half_width: int, degree: int, *, second: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The compiled route of :func:`local_polynomial_derivatives` (``second``: the second derivative too)."""
     from inertia_study.trajectory.compiled import fit_stretch
 
     y = q if q.dtype == np.float64 else q.astype(float)
-    qd, qdd = np.empty(q.shape), np.empty(q.shape)
+    qd = np.empty(q.shape)
+    qdd = np.empty(q.shape) if second else np.empty((0, q.shape[1]))
     parts = []
     for lo, hi in zip(np.r_[0, gaps].tolist(), np.r_[gaps, len(t)].tolist()):
         if hi - lo < 2:
-            qd[lo:hi] = qdd[lo:hi] = 0.0  # an isolated sample between gaps keeps zero derivatives
+            qd[lo:hi] = 0.0  # an isolated sample between gaps keeps zero derivatives
+            qdd[lo:hi] = 0.0
             continue
         scale = median if not gaps.size else float(np.median(steps[lo:hi - 1]))  # keeps the normal equations well conditioned
         cuts = np.linspace(lo, hi, min(fit_threads(), max(1, (hi - lo) // _PART)) + 1).astype(int)
@@ -178,7 +200,7 @@ def local_polynomial_derivatives(
 
     def fit(part) -> None:
         lo, hi, a, b, scale = part
-        fit_stretch(t, y, lo, hi, a, b, half_width, degree, scale, scale**2, qd, qdd)
+        fit_stretch(t, y, lo, hi, a, b, half_width, degree, scale, scale**2, qd, qdd, second)
 
     run_parts(fit, parts)
     return qd, qdd
@@ -344,7 +366,7 @@ def _derive(t, q, qd, qdd, half_width: int) -> tuple[np.ndarray, np.ndarray, str
             how = "qd " + how + "; qdd given"
     elif qdd is None:
         with stage("derivatives"):
-            qdd, _ = local_polynomial_derivatives(t, qd, half_width=half_width)
+            qdd = local_polynomial_slope(t, qd, half_width=half_width)
         how = f"qd given; qdd derived: local cubic least-squares fit of qd over {2 * half_width + 1} samples"
     return qd, qdd, how
 
