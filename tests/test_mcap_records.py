@@ -310,3 +310,24 @@ def test_the_message_indexes_give_the_records_a_walk_finds(sizes):
     for bad in wrong:
         assert not bad or indexed_boundaries(buffer, bad) is None
         assert all(np.array_equal(a, b) for a, b in zip(record_boundaries(buffer, indexes=bad), walked))
+
+
+@pytest.mark.parametrize("sizes", [(5,), (5, 90), (0, 3, 250, 17)])
+def test_the_compiled_index_check_gives_the_numpy_table(sizes):
+    """The compiled pass over the indexed offsets gives numpy's table, and refuses the same wrong indexes."""
+    from inertia_study.io.codecs.mcap_records import indexed_boundaries
+
+    buffer, indexes = _chunk_and_indexes(sizes)
+    expected = indexed_boundaries(buffer, indexes)
+    found = indexed_boundaries(buffer, indexes, compiled=True)
+    assert expected is not None and found is not None
+    assert all(np.array_equal(a, b) and a.dtype == b.dtype for a, b in zip(expected, found))
+    first = struct.unpack_from("<Q", indexes[0], 6 + 8)[0]
+    moved = indexes[0][:6 + 8] + struct.pack("<Q", first + 1) + indexes[0][6 + 16:]
+    twice = indexes[0][:6 + 16 + 8] + struct.pack("<Q", first) + indexes[0][6 + 32:]
+    past = indexes[0][:6 + 8] + struct.pack("<Q", len(buffer) + 100) + indexes[0][6 + 16:]
+    huge = indexes[0][:6 + 8] + struct.pack("<Q", 2**64 - 1) + indexes[0][6 + 16:]
+    for body in (moved, twice, past, huge):
+        bad = [body] + indexes[1:]
+        assert indexed_boundaries(buffer, bad) is None
+        assert indexed_boundaries(buffer, bad, compiled=True) is None

@@ -607,7 +607,7 @@ def record_boundaries(buffer: np.ndarray, *, compiled: bool = False, indexes: Se
 
     """
     if indexes:
-        table = indexed_boundaries(buffer, indexes)
+        table = indexed_boundaries(buffer, indexes, compiled=compiled)
         if table is not None:
             return table
     size, position = len(buffer), 0
@@ -660,10 +660,13 @@ def index_offsets(body: bytes) -> np.ndarray | None:
     return np.frombuffer(body, "<u8", offset=6).reshape(-1, 2)[:, 1]
 
 
-def indexed_boundaries(buffer: np.ndarray, indexes: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def indexed_boundaries(buffer: np.ndarray, indexes: Sequence[bytes], *, compiled: bool = False) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray] | None:
     """:func:`record_boundaries` from where the MessageIndex records say the messages start, or None.
 
-    Every indexed offset's record header is read at once; the records must then follow each
+    Every indexed offset's record header is read at once (with ``compiled``, in one compiled
+    pass: :func:`inertia_study.io.codecs.record_walk.indexed_table`, the same table); the
+    records must then follow each
     other without overlap from byte 0 to the end of the chunk, each starting where the
     previous one ends, as a walk from the first record would find them. The few records
     no index names (schemas and channels) are walked where they lie between. When anything
@@ -677,22 +680,32 @@ def indexed_boundaries(buffer: np.ndarray, indexes: Sequence[bytes]) -> tuple[np
         if offsets is None:
             return None
         found.append(offsets)
-    starts = np.concatenate(found) if len(found) > 1 else found[0]
     size = len(buffer)
-    if not starts.size or int(starts.max()) > size - RECORD_HEADER:
-        return None
-    starts = np.sort(starts).astype(np.int64)
-    opcodes = buffer[starts]
-    lengths = gather(buffer, starts, 1, 1, "<u8")[:, 0]
-    if np.any(lengths > size) or np.any((opcodes == Opcode.MESSAGE) & (lengths < MESSAGE_BODY)):
-        return None
-    lengths = lengths.astype(np.int64)
+    if compiled:
+        from inertia_study.io.codecs import record_walk
+
+        table = record_walk.indexed_table(buffer, found, header=RECORD_HEADER, opcode=int(Opcode.MESSAGE),
+                                          least=MESSAGE_BODY)
+        if table is None:
+            return None
+        starts, opcodes, lengths, gaps = table
+    else:
+        starts = np.concatenate(found) if len(found) > 1 else found[0]
+        if not starts.size or int(starts.max()) > size - RECORD_HEADER:
+            return None
+        starts = np.sort(starts).astype(np.int64)
+        opcodes = buffer[starts]
+        lengths = gather(buffer, starts, 1, 1, "<u8")[:, 0]
+        if np.any(lengths > size) or np.any((opcodes == Opcode.MESSAGE) & (lengths < MESSAGE_BODY)):
+            return None
+        lengths = lengths.astype(np.int64)
     ends = starts + RECORD_HEADER + lengths
     bounds = np.concatenate([[0], ends])  # where each record ends, or the chunk starts
     nexts = np.concatenate([starts, [size]])  # where the next indexed record starts, or the chunk ends
-    if np.any(bounds > nexts):
-        return None  # overlapping records: not what a walk finds
-    gaps = np.flatnonzero(bounds != nexts)
+    if not compiled:
+        if np.any(bounds > nexts):
+            return None  # overlapping records: not what a walk finds
+        gaps = np.flatnonzero(bounds != nexts)
     if not gaps.size:
         return opcodes, starts, lengths
     extra: list[tuple[int, int, int]] = []

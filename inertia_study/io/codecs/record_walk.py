@@ -86,3 +86,82 @@ def record_table(buffer: np.ndarray, *, header: int, opcode: int, least: int) ->
     opcodes, starts, lengths = _table(buffer, count, header)
     return opcodes, starts, lengths, int(status), int(offset)
 
+
+
+@njit(cache=True, nogil=True)
+def _merged(offsets: np.ndarray, parts: np.ndarray) -> np.ndarray:
+    """``offsets`` sorted: a merge of its ``parts`` (``parts[k]:parts[k + 1]``) when each is ascending, else a sort.
+
+    A chunk's MessageIndex records list one channel's offsets each, usually ascending.
+    """
+    k = parts.shape[0] - 1
+    for p in range(k):
+        for i in range(parts[p] + 1, parts[p + 1]):
+            if offsets[i] < offsets[i - 1]:
+                return np.sort(offsets)
+    out = np.empty_like(offsets)
+    heads = parts[:-1].copy()
+    for i in range(out.shape[0]):
+        best = -1
+        for p in range(k):
+            if heads[p] < parts[p + 1] and (best < 0 or offsets[heads[p]] < offsets[heads[best]]):
+                best = p
+        out[i] = offsets[heads[best]]
+        heads[best] += 1
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _indexed(buffer: np.ndarray, offsets: np.ndarray, parts: np.ndarray, header: int, opcode: int, least: int):
+    """Sorted ``offsets`` (uint64) as records: ``(usable, starts, opcodes, lengths, gaps)``; see :func:`indexed_table`."""
+    size = buffer.shape[0]
+    starts = _merged(offsets, parts)
+    m = starts.shape[0]
+    opcodes = np.empty(m, np.uint8)
+    lengths = np.empty(m, np.int64)
+    table = starts.astype(np.int64)
+    if m == 0 or size < header or starts[m - 1] > np.uint64(size - header):
+        return False, table, opcodes, lengths, np.zeros(0, np.int64)
+    gaps = 0
+    bound = 0  # where the previous record ends (the chunk's start for the first)
+    for k in range(m):
+        at = table[k]
+        length = _length(buffer, at, header)
+        if length < 0 or length > size:
+            return False, table, opcodes, lengths, np.zeros(0, np.int64)
+        opcodes[k] = buffer[at]
+        if opcodes[k] == opcode and length < least:
+            return False, table, opcodes, lengths, np.zeros(0, np.int64)
+        lengths[k] = length
+        if bound > at:
+            return False, table, opcodes, lengths, np.zeros(0, np.int64)  # overlapping records
+        gaps += bound != at
+        bound = at + header + length
+    if bound > size:
+        return False, table, opcodes, lengths, np.zeros(0, np.int64)
+    gaps += bound != size
+    where = np.empty(gaps, np.int64)
+    g, bound = 0, 0
+    for k in range(m + 1):
+        nxt = table[k] if k < m else size
+        if bound != nxt:
+            where[g] = k
+            g += 1
+        if k < m:
+            bound = table[k] + header + lengths[k]
+    return True, table, opcodes, lengths, where
+
+
+def indexed_table(buffer: np.ndarray, found: list[np.ndarray], *, header: int, opcode: int, least: int) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """The records that start at the offsets ``found`` (uint64 arrays, any order) of ``buffer``, checked in one compiled pass.
+
+    Returns ``(starts, opcodes, lengths, gaps)`` sorted by start, ``gaps`` the indices ``k``
+    before which bytes lie that no offset names (``k = len(starts)``: after the last record),
+    or None when the offsets cannot be records a walk finds: past the end, a length past the
+    end, a record of ``opcode`` shorter than ``least``, or records that overlap.
+    """
+    offsets = np.concatenate(found) if len(found) > 1 else np.ascontiguousarray(found[0])
+    parts = np.cumsum([0] + [len(f) for f in found]).astype(np.int64)
+    usable, starts, opcodes, lengths, gaps = _indexed(buffer, offsets, parts, header, opcode, least)
+    return (starts, opcodes, lengths, gaps) if usable else None
