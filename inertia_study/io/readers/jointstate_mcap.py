@@ -49,7 +49,7 @@ class _Topic:
     schema: str
     encoding: str
     layouts: list[Layout] = field(default_factory=list)
-    parts: dict[int, dict[str, list]] = field(default_factory=dict)  # layout -> field -> arrays per batch
+    parts: dict[int, dict[str, _Column]] = field(default_factory=dict)  # layout -> field -> its values
     count: int = 0
     pending: dict[int, _Rows] = field(default_factory=dict)  # record length -> its records not decoded yet (this batch)
     pending_count: int = 0
@@ -160,7 +160,7 @@ class _Scanner:
             same[first] = True  # its own layout, by construction
             picked, known = _subset(offsets, same, step)
             header, position, velocity = decode(buffer, picked, layout, step=known)
-            parts = topic.parts.setdefault(topic.layouts.index(layout), {k: [] for k in _FIELDS})
+            parts = topic.parts.setdefault(topic.layouts.index(layout), {k: _Column() for k in _FIELDS})
             for key, values in zip(_FIELDS, (header, log[same], position, velocity)):
                 parts[key].append(values)
             topic.count += int(same.sum())
@@ -277,25 +277,64 @@ def read_recording(path: Path, topic: str | None = None) -> Recording:
     series = []
     for index, layout in enumerate(chosen.layouts):
         parts = chosen.parts[index]  # one field at a time
-        series.append(JointStateSeries(names=layout.names, header_ns=_take(parts["header_ns"]),
-                                       log_ns=_take(parts["log_ns"]), position=_take(parts["position"]),
-                                       velocity=_take_optional(parts["velocity"])))
+        series.append(JointStateSeries(names=layout.names, header_ns=parts["header_ns"].take(),
+                                       log_ns=parts["log_ns"].take(), position=parts["position"].take(),
+                                       velocity=parts["velocity"].take()))
     return Recording(topic=chosen.name, series=tuple(series), source=str(path), notes=(cut,) if cut else ())
 
 
-def _take(pieces: list) -> np.ndarray:
-    """Concatenate per-chunk arrays and empty the list (peak memory: one field twice)."""
-    whole = np.concatenate(pieces)
-    pieces.clear()
-    return whole
+BLOCK_BYTES = 32 << 20  # decoded values are kept in blocks of this size: above glibc's largest mmap threshold
 
 
-def _take_optional(pieces: list) -> np.ndarray | None:
-    """:func:`_take`, or None for a field absent in this layout (velocity)."""
-    if pieces[0] is None:
-        pieces.clear()
-        return None
-    return _take(pieces)
+class _Column:
+    """The decoded values of one field, appended batch by batch into blocks of :data:`BLOCK_BYTES`.
+
+    Per-chunk arrays (tens of kB) would come from the heap, and once concatenated and freed
+    stay in the process's memory as fragmented free heap beside the whole arrays (a third
+    more at the peak, measured on the 1 h bags of benchmarks/bench_read_mcap.py). Blocks
+    that large always get their own mapping, returned to the system when freed.
+    """
+
+    def __init__(self) -> None:
+        self.blocks: list[np.ndarray] = []
+        self.filled = 0  # rows used in the last block
+        self.absent = False  # the field is None (velocities a layout lacks)
+
+    def append(self, values: np.ndarray | None) -> None:
+        """Add ``(m, ...)`` values (or None: the field is absent)."""
+        if values is None:
+            self.absent = True
+            return
+        at = 0
+        while at < len(values):
+            if not self.blocks or self.filled == len(self.blocks[-1]):
+                row = max(values.itemsize * int(np.prod(values.shape[1:])), 1)
+                self.blocks.append(np.empty((max(BLOCK_BYTES // row, len(values) - at), *values.shape[1:]), values.dtype))
+                self.filled = 0
+            block = self.blocks[-1]
+            count = min(len(values) - at, len(block) - self.filled)
+            block[self.filled:self.filled + count] = values[at:at + count]
+            self.filled += count
+            at += count
+
+    def take(self) -> np.ndarray | None:
+        """The values as one array, each block let go once copied (peak memory: the field plus one block)."""
+        if self.absent:
+            return None
+        blocks, self.blocks = self.blocks, []
+        if len(blocks) == 1 and self.filled == len(blocks[0]):
+            return blocks[0]
+        total = sum(len(b) for b in blocks[:-1]) + self.filled
+        whole = np.empty((total, *blocks[0].shape[1:]), blocks[0].dtype)
+        row = 0
+        blocks.reverse()
+        while blocks:
+            block = blocks.pop()
+            count = len(block) if blocks else self.filled
+            whole[row:row + count] = block[:count]
+            row += count
+            del block
+        return whole
 
 
 def choose_topic(scanner: _Scanner, topic: str | None, path: Path) -> _Topic:
