@@ -279,7 +279,7 @@ def read_recording(path: Path, topic: str | None = None) -> Recording:
         parts = chosen.parts[index]  # one field at a time
         series.append(JointStateSeries(names=layout.names, header_ns=parts["header_ns"].take(),
                                        log_ns=parts["log_ns"].take(), position=parts["position"].take(),
-                                       velocity=parts["velocity"].take()))
+                                       velocity=parts["velocity"].take_optional()))
     return Recording(topic=chosen.name, series=tuple(series), source=str(path), notes=(cut,) if cut else ())
 
 
@@ -317,10 +317,12 @@ class _Column:
             self.filled += count
             at += count
 
-    def take(self) -> np.ndarray | None:
+    def take_optional(self) -> np.ndarray | None:
+        """:meth:`take`, or None for a field absent in this layout (velocity)."""
+        return None if self.absent else self.take()
+
+    def take(self) -> np.ndarray:
         """The values as one array, each block let go once copied (peak memory: the field plus one block)."""
-        if self.absent:
-            return None
         blocks, self.blocks = self.blocks, []
         if len(blocks) == 1 and self.filled == len(blocks[0]):
             return blocks[0]
