@@ -21,6 +21,8 @@ order, gap check, velocity consistency check, qdd from qd). The lines printed gi
 (wall clock, and CPU seconds of all threads: on a shared machine the wall clock also counts
 other jobs), and the ratio of each read to references measured in the same process on the same
 data: the single-topic read, and ``np.load`` of the trajectory's own arrays from a ``.npy`` file.
+After each timed read the trajectory is built again from the same arrays, by the compiled
+loops and by the plain numpy route, timed and compared bit for bit.
 """
 
 from __future__ import annotations
@@ -118,6 +120,8 @@ def read(path: Path) -> dict:
         back = [np.load(name) for name in files]
         loaded = time.perf_counter()
     assert all(np.array_equal(a, b) for a, b in zip(arrays, back))
+    del back
+    building = build_reference(trajectory)
     return {
         "messages": messages,
         "decode_s": decoded - begin,
@@ -132,7 +136,42 @@ def read(path: Path) -> dict:
         "digest": float(np.sum(trajectory.q[::997]) + np.sum(trajectory.qd[::991]) + np.sum(trajectory.t[::983])),
         "derivatives": trajectory.derivatives,
         "notes": list(trajectory.notes),
+        **building,
     }
+
+
+def build_reference(trajectory) -> dict:
+    """Build the same trajectory again from its messages' arrays: compiled loops, then the numpy route.
+
+    After the timed read (its peak RSS is already taken): the building alone, warm (numba
+    started), against the plain numpy route of the same steps (``COMPILED_FROM`` raised past
+    the length), and
+    whether both give the same arrays bit for bit.
+    """
+    from inertia_study.trajectory import trajectory as module
+    from inertia_study.trajectory.recorded import JointStateSeries, Recording, recording_trajectory
+
+    stamps = trajectory.start_time_ns + np.rint(trajectory.t * 1e9).astype(np.int64)
+    if not np.array_equal((stamps - stamps[0]) * 1e-9, trajectory.t):
+        return {}
+
+    def build(threshold: int):
+        saved = module.COMPILED_FROM, module.IMPORT_NUMBA_FROM
+        module.COMPILED_FROM, module.IMPORT_NUMBA_FROM = threshold, 0  # the compiled loops from threshold samples
+        try:
+            series = JointStateSeries(names=JOINTS, header_ns=stamps, log_ns=stamps, position=trajectory.q.copy(),
+                                      velocity=trajectory.qd.copy())
+            begin = time.perf_counter()
+            built = recording_trajectory(Recording("/joint_states", (series,), "reference"), JOINTS)
+            return built, time.perf_counter() - begin
+        finally:
+            module.COMPILED_FROM, module.IMPORT_NUMBA_FROM = saved
+
+    build(module.COMPILED_FROM)  # numba's start-up and the loops' cached code, once
+    compiled, compiled_s = build(module.COMPILED_FROM)
+    plain, plain_s = build(len(stamps) + 1)
+    same = all(np.array_equal(getattr(compiled, k), getattr(plain, k)) for k in ("t", "q", "qd", "qdd"))
+    return {"build_s": compiled_s, "build_numpy_s": plain_s, "build_same": same}
 
 
 def measure(path: Path) -> dict:
@@ -172,8 +211,12 @@ def main() -> None:
               f"{r['messages_per_s'] / 1e6:.2f} M msg/s (CPU {r['total_cpu_s']:.2f} s; target >= 1 M)")
         print(f"        ratios: {r['total_s'] / base['total_s']:.2f} x the single-topic read, "
               f"{r['total_s'] / r['np_load_s']:.1f} x np.load of the trajectory arrays ({r['np_load_s']:.2f} s)")
-        print(f"        peak RSS {r['peak_rss_mb']:.0f} MB (trajectory arrays {r['trajectory_arrays_mb']:.0f} MB); "
-              f"qd, qdd {r['derivatives']}")
+        print(f"        peak RSS {r['peak_rss_mb']:.0f} MB = {r['peak_rss_mb'] / r['trajectory_arrays_mb']:.2f} x the "
+              f"trajectory arrays ({r['trajectory_arrays_mb']:.0f} MB; target <= 2); qd, qdd {r['derivatives']}")
+        if "build_s" in r:
+            print(f"        building the trajectory again, warm: {r['build_s']:.2f} s, the numpy route "
+                  f"{r['build_numpy_s']:.2f} s ({r['build_numpy_s'] / r['build_s']:.1f} x; "
+                  f"{'the same arrays bit for bit' if r['build_same'] else 'ARRAYS DIFFER'})")
         for note in r["notes"]:
             print(f"        note: {note}")
 

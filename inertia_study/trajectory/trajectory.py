@@ -8,6 +8,7 @@ for prismatic joints).
 from __future__ import annotations
 
 import os
+import sys
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
@@ -219,11 +220,17 @@ def run_parts(function, parts: list) -> list:
 
 _PART = 1 << 18  # samples: a stretch is cut into parts of at least this many for threads
 COMPILED_FROM = 1 << 14  # samples: shorter trajectories are built with numpy (the same numbers)
+IMPORT_NUMBA_FROM = 1 << 20  # samples: from here on the compiled loops pay for numba's start-up (0.5 s, 100 MB)
 
 
 def use_compiled(samples: int) -> bool:
-    """Whether to build a trajectory of ``samples`` with the compiled loops (:mod:`.compiled`)."""
-    return samples >= COMPILED_FROM
+    """Whether to build a trajectory of ``samples`` with the compiled loops (:mod:`.compiled`).
+
+    From :data:`COMPILED_FROM` samples when numba is already imported (``analyze``'s kernels,
+    a reader's compiled walk), else from :data:`IMPORT_NUMBA_FROM`: below, numba's start-up
+    costs more than the loops save.
+    """
+    return samples >= COMPILED_FROM and (samples >= IMPORT_NUMBA_FROM or "numba" in sys.modules)
 
 
 def fit_threads() -> int:

@@ -334,6 +334,8 @@ MAX_INDEX_BYTES = 1 << 28  # a MessageIndex record read to walk its chunk (a lar
 
 
 COMPILED_WALK_BYTES = 32 << 20  # files at least this large walk every chunk compiled (numba's start-up is then paid back)
+COMPILED_INDEX_BYTES = 256 << 20  # files at least this large check their chunks' indexes compiled (numba's start-up,
+# about 0.5 s and 100 MB, costs more than it saves below about a thousand interleaved chunks)
 DECOMPRESS_THREADS = 2  # chunks decompressed (and CRC-checked) while the caller's thread walks earlier ones
 _AHEAD = 4  # chunks read ahead of the one being walked
 
@@ -359,6 +361,7 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
     """
     require_tested_mcap()
     compiled = size >= COMPILED_WALK_BYTES or "numba" in sys.modules
+    compiled_index = size >= COMPILED_INDEX_BYTES or "numba" in sys.modules
     done = LinearRead()
     pending: list[bytes] = []
     queue: deque[tuple[int, int, Future | None, list[bytes] | None]] = deque()  # (start, end, chunk, its indexes)
@@ -369,13 +372,13 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
             while not done.footer:
                 head = handle.read(RECORD_HEADER)
                 if len(head) < RECORD_HEADER:
-                    if _drain(queue, done, sink, source, compiled=compiled) and (head or position < size):
+                    if _drain(queue, done, sink, source, compiled=compiled, compiled_index=compiled_index) and (head or position < size):
                         done.stopped = f"a record header cut short at byte {position} ({size - position} bytes left)"
                     break
                 opcode, length = struct.unpack("<BQ", head)
                 end = position + RECORD_HEADER + length
                 if end > size:
-                    if _drain(queue, done, sink, source, compiled=compiled):
+                    if _drain(queue, done, sink, source, compiled=compiled, compiled_index=compiled_index):
                         done.stopped = (f"the record at byte {position} (opcode {opcode:#04x}) claims {length} "
                                         f"bytes, {end - size} more than the file has")
                     break
@@ -389,17 +392,18 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
                 elif opcode == Opcode.CHUNK:
                     indexes = []
                     queue.append((position, end, pool.submit(_parse, opcode, handle.read(length)), indexes))
-                    if len(queue) > _AHEAD and not _drain(queue, done, sink, source, keep=_AHEAD, compiled=compiled):
+                    if len(queue) > _AHEAD and not _drain(queue, done, sink, source, keep=_AHEAD, compiled=compiled,
+                                                          compiled_index=compiled_index):
                         break
                 else:
                     indexes = None
-                    if not _drain(queue, done, sink, source, compiled=compiled) or not _record(opcode, head, handle.read(length),
-                                                                            position, done, sink, pending):
+                    if not _drain(queue, done, sink, source, compiled=compiled, compiled_index=compiled_index) or not _record(
+                            opcode, head, handle.read(length), position, done, sink, pending):
                         break
                     done.good = end
                 position = end
             else:
-                _drain(queue, done, sink, source, compiled=compiled)
+                _drain(queue, done, sink, source, compiled=compiled, compiled_index=compiled_index)
         finally:
             for _, _, future, _ in queue:
                 if future is not None:
@@ -408,13 +412,14 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
     return done
 
 
-def _drain(queue: deque, done: LinearRead, sink: RecordSink, source: str, *, keep: int = 0, compiled: bool) -> bool:
+def _drain(queue: deque, done: LinearRead, sink: RecordSink, source: str, *, keep: int = 0, compiled: bool,
+           compiled_index: bool = False) -> bool:
     """Walk queued chunks in order until ``keep`` are left; False once one is unreadable (the walk ends)."""
     while len(queue) > keep:
         start, end, future, indexes = queue.popleft()
         if future is not None:
             try:
-                walk_chunk(future.result(), sink, compiled=compiled, indexes=indexes)
+                walk_chunk(future.result(), sink, compiled=compiled, indexes=indexes, compiled_index=compiled_index)
             except UnsupportedChunk as err:
                 raise TrajectoryError(f"{source}: the chunk at byte {start}: {err}") from None
             except TrajectoryError:
@@ -556,7 +561,8 @@ def decompress(chunk: Chunk) -> np.ndarray:
     return np.frombuffer(data, np.uint8)
 
 
-def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False, indexes: Sequence[bytes] = ()) -> None:
+def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False, indexes: Sequence[bytes] = (),
+               compiled_index: bool = False) -> None:
     """Walk the records of a decompressed chunk.
 
     The record boundaries come from :func:`record_boundaries` (``compiled``: the compiled
@@ -569,7 +575,7 @@ def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False, 
         CorruptRecord: a record's length runs past the chunk's end (nothing is handed over).
 
     """
-    opcodes, starts, lengths = record_boundaries(buffer, compiled=compiled, indexes=indexes)
+    opcodes, starts, lengths = record_boundaries(buffer, compiled=compiled, indexes=indexes, compiled_index=compiled_index)
     for k in np.flatnonzero((opcodes == Opcode.SCHEMA) | (opcodes == Opcode.CHANNEL)).tolist():
         opcode, at = int(opcodes[k]), int(starts[k])
         parsed = _parse(opcode, buffer[at + RECORD_HEADER:at + RECORD_HEADER + int(lengths[k])].tobytes())
@@ -589,7 +595,8 @@ _CORRUPT = {
 }
 
 
-def record_boundaries(buffer: np.ndarray, *, compiled: bool = False, indexes: Sequence[bytes] = ()) -> tuple[
+def record_boundaries(buffer: np.ndarray, *, compiled: bool = False, indexes: Sequence[bytes] = (),
+                      compiled_index: bool = False) -> tuple[
         np.ndarray, np.ndarray, np.ndarray]:
     """Opcode, byte offset and length field of every record of a decompressed chunk ``(k,)`` each.
 
@@ -600,6 +607,7 @@ def record_boundaries(buffer: np.ndarray, *, compiled: bool = False, indexes: Se
     are short (topics of other sizes interleaved), or with ``compiled`` from the start (large
     files, where numba's start-up is paid back), the chunk is walked by
     :func:`inertia_study.io.codecs.record_walk.record_table` (numba is imported only then).
+    ``compiled_index``: the indexes are checked in one compiled pass (larger files still).
 
     Raises:
         CorruptRecord: a record that runs past the end, a message record shorter than its
@@ -607,7 +615,7 @@ def record_boundaries(buffer: np.ndarray, *, compiled: bool = False, indexes: Se
 
     """
     if indexes:
-        table = indexed_boundaries(buffer, indexes, compiled=compiled)
+        table = indexed_boundaries(buffer, indexes, compiled=compiled_index)
         if table is not None:
             return table
     size, position = len(buffer), 0
