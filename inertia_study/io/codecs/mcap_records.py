@@ -334,6 +334,8 @@ MAX_INDEX_BYTES = 1 << 28  # a MessageIndex record read to walk its chunk (a lar
 
 
 COMPILED_WALK_BYTES = 32 << 20  # files at least this large walk every chunk compiled (numba's start-up is then paid back)
+COMPILED_INDEX_BYTES = 256 << 20  # files at least this large check their chunks' indexes compiled (numba's start-up,
+# about 0.5 s and 100 MB, costs more than it saves below about a thousand interleaved chunks)
 DECOMPRESS_THREADS = 2  # chunks decompressed (and CRC-checked) while the caller's thread walks earlier ones
 _AHEAD = 4  # chunks read ahead of the one being walked
 
@@ -359,6 +361,7 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
     """
     require_tested_mcap()
     compiled = size >= COMPILED_WALK_BYTES or "numba" in sys.modules
+    compiled_index = size >= COMPILED_INDEX_BYTES or "numba" in sys.modules
     done = LinearRead()
     pending: list[bytes] = []
     queue: deque[tuple[int, int, Future | None, list[bytes] | None]] = deque()  # (start, end, chunk, its indexes)
@@ -369,13 +372,13 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
             while not done.footer:
                 head = handle.read(RECORD_HEADER)
                 if len(head) < RECORD_HEADER:
-                    if _drain(queue, done, sink, source, compiled=compiled) and (head or position < size):
+                    if _drain(queue, done, sink, source, compiled=compiled, compiled_index=compiled_index) and (head or position < size):
                         done.stopped = f"a record header cut short at byte {position} ({size - position} bytes left)"
                     break
                 opcode, length = struct.unpack("<BQ", head)
                 end = position + RECORD_HEADER + length
                 if end > size:
-                    if _drain(queue, done, sink, source, compiled=compiled):
+                    if _drain(queue, done, sink, source, compiled=compiled, compiled_index=compiled_index):
                         done.stopped = (f"the record at byte {position} (opcode {opcode:#04x}) claims {length} "
                                         f"bytes, {end - size} more than the file has")
                     break
@@ -389,17 +392,18 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
                 elif opcode == Opcode.CHUNK:
                     indexes = []
                     queue.append((position, end, pool.submit(_parse, opcode, handle.read(length)), indexes))
-                    if len(queue) > _AHEAD and not _drain(queue, done, sink, source, keep=_AHEAD, compiled=compiled):
+                    if len(queue) > _AHEAD and not _drain(queue, done, sink, source, keep=_AHEAD, compiled=compiled,
+                                                          compiled_index=compiled_index):
                         break
                 else:
                     indexes = None
-                    if not _drain(queue, done, sink, source, compiled=compiled) or not _record(opcode, head, handle.read(length),
-                                                                            position, done, sink, pending):
+                    if not _drain(queue, done, sink, source, compiled=compiled, compiled_index=compiled_index) or not _record(
+                            opcode, head, handle.read(length), position, done, sink, pending):
                         break
                     done.good = end
                 position = end
             else:
-                _drain(queue, done, sink, source, compiled=compiled)
+                _drain(queue, done, sink, source, compiled=compiled, compiled_index=compiled_index)
         finally:
             for _, _, future, _ in queue:
                 if future is not None:
@@ -408,13 +412,14 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
     return done
 
 
-def _drain(queue: deque, done: LinearRead, sink: RecordSink, source: str, *, keep: int = 0, compiled: bool) -> bool:
+def _drain(queue: deque, done: LinearRead, sink: RecordSink, source: str, *, keep: int = 0, compiled: bool,
+           compiled_index: bool = False) -> bool:
     """Walk queued chunks in order until ``keep`` are left; False once one is unreadable (the walk ends)."""
     while len(queue) > keep:
         start, end, future, indexes = queue.popleft()
         if future is not None:
             try:
-                walk_chunk(future.result(), sink, compiled=compiled, indexes=indexes)
+                walk_chunk(future.result(), sink, compiled=compiled, indexes=indexes, compiled_index=compiled_index)
             except UnsupportedChunk as err:
                 raise TrajectoryError(f"{source}: the chunk at byte {start}: {err}") from None
             except TrajectoryError:
@@ -556,7 +561,8 @@ def decompress(chunk: Chunk) -> np.ndarray:
     return np.frombuffer(data, np.uint8)
 
 
-def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False, indexes: Sequence[bytes] = ()) -> None:
+def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False, indexes: Sequence[bytes] = (),
+               compiled_index: bool = False) -> None:
     """Walk the records of a decompressed chunk.
 
     The record boundaries come from :func:`record_boundaries` (``compiled``: the compiled
@@ -569,7 +575,7 @@ def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False, 
         CorruptRecord: a record's length runs past the chunk's end (nothing is handed over).
 
     """
-    opcodes, starts, lengths = record_boundaries(buffer, compiled=compiled, indexes=indexes)
+    opcodes, starts, lengths = record_boundaries(buffer, compiled=compiled, indexes=indexes, compiled_index=compiled_index)
     for k in np.flatnonzero((opcodes == Opcode.SCHEMA) | (opcodes == Opcode.CHANNEL)).tolist():
         opcode, at = int(opcodes[k]), int(starts[k])
         parsed = _parse(opcode, buffer[at + RECORD_HEADER:at + RECORD_HEADER + int(lengths[k])].tobytes())
@@ -589,7 +595,8 @@ _CORRUPT = {
 }
 
 
-def record_boundaries(buffer: np.ndarray, *, compiled: bool = False, indexes: Sequence[bytes] = ()) -> tuple[
+def record_boundaries(buffer: np.ndarray, *, compiled: bool = False, indexes: Sequence[bytes] = (),
+                      compiled_index: bool = False) -> tuple[
         np.ndarray, np.ndarray, np.ndarray]:
     """Opcode, byte offset and length field of every record of a decompressed chunk ``(k,)`` each.
 
@@ -600,6 +607,7 @@ def record_boundaries(buffer: np.ndarray, *, compiled: bool = False, indexes: Se
     are short (topics of other sizes interleaved), or with ``compiled`` from the start (large
     files, where numba's start-up is paid back), the chunk is walked by
     :func:`inertia_study.io.codecs.record_walk.record_table` (numba is imported only then).
+    ``compiled_index``: the indexes are checked in one compiled pass (larger files still).
 
     Raises:
         CorruptRecord: a record that runs past the end, a message record shorter than its
@@ -607,7 +615,7 @@ def record_boundaries(buffer: np.ndarray, *, compiled: bool = False, indexes: Se
 
     """
     if indexes:
-        table = indexed_boundaries(buffer, indexes)
+        table = indexed_boundaries(buffer, indexes, compiled=compiled_index)
         if table is not None:
             return table
     size, position = len(buffer), 0
@@ -660,10 +668,13 @@ def index_offsets(body: bytes) -> np.ndarray | None:
     return np.frombuffer(body, "<u8", offset=6).reshape(-1, 2)[:, 1]
 
 
-def indexed_boundaries(buffer: np.ndarray, indexes: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def indexed_boundaries(buffer: np.ndarray, indexes: Sequence[bytes], *, compiled: bool = False) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray] | None:
     """:func:`record_boundaries` from where the MessageIndex records say the messages start, or None.
 
-    Every indexed offset's record header is read at once; the records must then follow each
+    Every indexed offset's record header is read at once (with ``compiled``, in one compiled
+    pass: :func:`inertia_study.io.codecs.record_walk.indexed_table`, the same table); the
+    records must then follow each
     other without overlap from byte 0 to the end of the chunk, each starting where the
     previous one ends, as a walk from the first record would find them. The few records
     no index names (schemas and channels) are walked where they lie between. When anything
@@ -677,22 +688,32 @@ def indexed_boundaries(buffer: np.ndarray, indexes: Sequence[bytes]) -> tuple[np
         if offsets is None:
             return None
         found.append(offsets)
-    starts = np.concatenate(found) if len(found) > 1 else found[0]
     size = len(buffer)
-    if not starts.size or int(starts.max()) > size - RECORD_HEADER:
-        return None
-    starts = np.sort(starts).astype(np.int64)
-    opcodes = buffer[starts]
-    lengths = gather(buffer, starts, 1, 1, "<u8")[:, 0]
-    if np.any(lengths > size) or np.any((opcodes == Opcode.MESSAGE) & (lengths < MESSAGE_BODY)):
-        return None
-    lengths = lengths.astype(np.int64)
+    if compiled:
+        from inertia_study.io.codecs import record_walk
+
+        table = record_walk.indexed_table(buffer, found, header=RECORD_HEADER, opcode=int(Opcode.MESSAGE),
+                                          least=MESSAGE_BODY)
+        if table is None:
+            return None
+        starts, opcodes, lengths, gaps = table
+    else:
+        starts = np.concatenate(found) if len(found) > 1 else found[0]
+        if not starts.size or int(starts.max()) > size - RECORD_HEADER:
+            return None
+        starts = np.sort(starts).astype(np.int64)
+        opcodes = buffer[starts]
+        lengths = gather(buffer, starts, 1, 1, "<u8")[:, 0]
+        if np.any(lengths > size) or np.any((opcodes == Opcode.MESSAGE) & (lengths < MESSAGE_BODY)):
+            return None
+        lengths = lengths.astype(np.int64)
     ends = starts + RECORD_HEADER + lengths
     bounds = np.concatenate([[0], ends])  # where each record ends, or the chunk starts
     nexts = np.concatenate([starts, [size]])  # where the next indexed record starts, or the chunk ends
-    if np.any(bounds > nexts):
-        return None  # overlapping records: not what a walk finds
-    gaps = np.flatnonzero(bounds != nexts)
+    if not compiled:
+        if np.any(bounds > nexts):
+            return None  # overlapping records: not what a walk finds
+        gaps = np.flatnonzero(bounds != nexts)
     if not gaps.size:
         return opcodes, starts, lengths
     extra: list[tuple[int, int, int]] = []
