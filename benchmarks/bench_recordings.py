@@ -117,7 +117,7 @@ def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
     )
     from inertia_study.trajectory.trajectory import Trajectory
 
-    fix_heap_threshold()  # as the command line does at start-up
+    fix_heap_threshold()  # as analyze does before it opens recordings
     layout, _, only_h = variant.partition("-")
     with_torques = only_h != "h"
     samples = int(hours * 3600 * rate)

@@ -42,7 +42,7 @@ def test_kernel_threads_default_to_half_the_cpus(monkeypatch):
     assert threads.default_threads() == 3
 
 
-def test_the_command_line_fixes_the_heap_threshold_on_glibc():
+def test_the_heap_threshold_is_fixed_on_glibc():
     import platform
 
     from inertia_study.cli.process import fix_heap_threshold

@@ -181,7 +181,4 @@ _register()
 
 def main() -> None:
     """Console-script entry point."""
-    from inertia_study.cli.process import fix_heap_threshold
-
-    fix_heap_threshold()
     app()
