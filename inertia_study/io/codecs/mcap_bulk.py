@@ -224,7 +224,7 @@ class BulkMcapWriter:
             compressor = self._local.compressor = zstandard.ZstdCompressor(level=self._level, write_checksum=True)
         data = parts[0] if len(parts) == 1 else np.concatenate([np.ravel(part) for part in parts])
         assert data.nbytes == size
-        return compressor.compress(memoryview(data).cast("B"))
+        return compressor.compress(data.data.cast("B"))
 
     def _write_chunk(self, compressing: Future, size: int, log_times, offsets: dict[int, np.ndarray],
                      start: int, end: int) -> None:
