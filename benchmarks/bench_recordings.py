@@ -10,7 +10,9 @@ sinusoids with their analytic velocities and accelerations. Each variant runs in
 process so that its peak RSS is its own, and there, on the same samples, the two references:
 
 * ``pin.crba loop``: a Python loop over ``pin.crba`` for every sample (the issue's 1.5x target
-  is the variant's wall time over this one's);
+  is the variant's wall time over this one's), run before and after the variant, the faster
+  of the two kept (the same loop varies by 1.5x between runs on this shared machine; the
+  faster one gives the stricter ratio);
 * ``np.save``: the arrays a full-rate float64 archive would hold (t, q, qd, qdd and the
   link-frame matrix's unique elements), saved chunk by chunk with ``np.save`` into one file in
   the same folder (the I/O reference).
@@ -127,14 +129,13 @@ def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
     warm = slice(0, 2000)
     short = Trajectory(t=trajectory.t[warm], q=trajectory.q[warm], qd=trajectory.qd[warm], qdd=trajectory.qdd[warm],
                        joint_names=robot.joint_names)
-    if files:  # compile the kernels (cached on disk) and start rerun once, outside the timing
-        torques = TorqueSink(robot, short)
-        with open_recordings(robot, short, mcap=out / "warm.mcap", rrd=out / "warm.rrd", frame="paper",
-                             layout=layout, torques=torques) as sinks:
-            study_inertia(robot, short, sinks=[torques, *sinks])
-        for path in out.glob("warm.*"):
-            path.unlink()
-    study_inertia(robot, short, sinks=[TorqueSink(robot, short)])
+    # load the compiled kernels from numba's disk cache outside the timing (the study's, the torques' and the
+    # envelopes'); the writers start inside it, as in analyze, so their start-up and memory count
+    from inertia_study.io.writers.recording_series import RecordedSeries
+
+    series = RecordedSeries(robot, short, torques=True)
+    study_inertia(robot, short, sinks=[TorqueSink(robot, short, consumers=[series.add_torques]), series.points])
+    first_loop = pin_loop_seconds(robot, trajectory.q)  # the reference before and after: the faster counts
     start = time.perf_counter()
     torques = TorqueSink(robot, trajectory) if with_torques else None
     extra = [torques] if torques is not None else []
@@ -156,7 +157,7 @@ def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     cpu = sum(resource.getrusage(resource.RUSAGE_SELF)[:2])
     sizes = {p.name: p.stat().st_size for p in (mcap, rrd) if p is not None}
-    loop = pin_loop_seconds(robot, trajectory.q)
+    loop = min(pin_loop_seconds(robot, trajectory.q), first_loop)
     save, save_size = np_save_seconds(robot, trajectory, out)
     return {"variant": variant, "samples": samples, "wall_s": wall, "peak_rss_mb": peak, "cpu_s": cpu,
             "sizes": sizes, "pin_loop_s": loop, "np_save_s": save, "np_save_bytes": save_size}
