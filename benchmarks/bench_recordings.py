@@ -110,7 +110,6 @@ def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
     from inertia_study.analysis.statistics import study_inertia
     from inertia_study.analysis.summary import FRAME_MEANING
     from inertia_study.analysis.torques import TorqueSink
-    from inertia_study.cli.process import fix_heap_threshold
     from inertia_study.io.writers.recordings import (
         check_recordings,
         open_recordings,
@@ -119,7 +118,6 @@ def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
     )
     from inertia_study.trajectory.trajectory import Trajectory
 
-    fix_heap_threshold()  # as analyze does before it opens recordings
     layout, _, only_h = variant.partition("-")
     with_torques = only_h != "h"
     samples = int(hours * 3600 * rate)

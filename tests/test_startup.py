@@ -41,10 +41,3 @@ def test_kernel_threads_default_to_half_the_cpus(monkeypatch):
     monkeypatch.setenv("NUMBA_NUM_THREADS", "3")
     assert threads.default_threads() == 3
 
-
-def test_the_heap_threshold_is_fixed_on_glibc():
-    import platform
-
-    from inertia_study.cli.process import fix_heap_threshold
-
-    assert fix_heap_threshold() is (platform.libc_ver()[0] == "glibc")

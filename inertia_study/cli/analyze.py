@@ -276,7 +276,6 @@ def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: s
     """
     from inertia_study.analysis.statistics import study_inertia
     from inertia_study.analysis.summary import FRAME_MEANING
-    from inertia_study.cli.process import fix_heap_threshold
     from inertia_study.io.writers.recordings import (
         check_recordings,
         open_recordings,
@@ -285,7 +284,6 @@ def record_study(robot, trajectory, path: Path, drives: Path | None, *, frame: s
     )
 
     check_recordings(mcap=mcap, rrd=rrd, inputs=[path, drives, robot.source], force=force)
-    fix_heap_threshold()  # the writers' chunk-sized buffers, freed on several threads, would fragment the heap
     metadata = run_metadata(robot, trajectory, trajectory_path=path, frame=frame, method=method,
                             frame_meanings=FRAME_MEANING, command_line=command, payload=payload,
                             loads=None if torques is None else torques.model)
