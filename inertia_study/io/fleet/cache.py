@@ -1,6 +1,6 @@
 """Batch results on disk, one JSON file per recording, keyed by its content and the options.
 
-A key is the BLAKE2b digest of the recording's content hash and a fingerprint of everything
+A key is the BLAKE2b digest of the recording's content hash (SHA-256 of its bytes) and a fingerprint of everything
 else the result depends on (robot and drives files, frame, method, reading and coupling
 options, the package version). Each entry is written atomically when its recording is done,
 so an interrupted batch keeps every finished result and a rerun computes only the rest. A
@@ -15,7 +15,7 @@ from pathlib import Path
 
 from inertia_study.io.writers.outputs import write_text_atomic
 
-CACHE_FORMAT = 2  # bump when a row changes meaning (2: drive checks)
+CACHE_FORMAT = 3  # bump when a row or a key changes meaning (2: drive checks; 3: SHA-256 content hashes)
 
 
 def result_key(content: str, fingerprint: str) -> str:

@@ -91,8 +91,12 @@ def find_recordings(inputs: Iterable[str | Path], *, exclude: Sequence[Path] = (
 
 
 def content_hash(path: Path) -> str:
-    """A hex digest of the file's bytes (BLAKE2b, 160 bits)."""
-    digest = hashlib.blake2b(digest_size=20)
+    """A hex digest of the file's bytes (SHA-256).
+
+    SHA-256 rather than BLAKE2b: with the CPU's SHA instructions it hashes 1.2 GB/s here
+    against 0.55 GB/s, and a batch of 200 one-minute recordings hashes 1.4 GB before it starts.
+    """
+    digest = hashlib.sha256()
     try:
         with path.open("rb") as handle:
             while block := handle.read(HASH_BLOCK):
