@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 
 import numpy as np
 import pinocchio as pin
+from bench_inertia import best_times  # the same turn-taking timer (benchmarks/ is on the path when run)
 
 from inertia_study.dynamics.backends import BACKENDS, DEFAULT_METHOD, make_backend
 from inertia_study.dynamics.inertia import CHUNK_SIZE
@@ -32,17 +32,6 @@ def crba_loop(model, Q: np.ndarray, out: np.ndarray) -> None:
     data = model.createData()
     for k, qk in enumerate(Q):
         out[k] = pin.crba(model, data, qk)
-
-
-def best_times(runs: dict, repeat: int) -> dict[str, float]:
-    """Best wall time of each run, the runs taking turns ``repeat`` times."""
-    best = dict.fromkeys(runs, np.inf)
-    for _ in range(repeat):
-        for name, run in runs.items():
-            start = time.perf_counter()
-            run()
-            best[name] = min(best[name], time.perf_counter() - start)
-    return best
 
 
 def main() -> None:

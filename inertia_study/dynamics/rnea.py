@@ -28,29 +28,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from inertia_study.dynamics.backends.batched import axis_rotation
 from inertia_study.dynamics.backends.chain import Chain
 
 BLOCK = 256  # samples per parallel task; scratch arrays are allocated once per block
 
 
 GENERIC, PRISMATIC = 3, -1  # joint kinds beside 0, 1, 2: revolute about the joint frame's x, y, z
-
-
-@njit(cache=True, inline="always")
-def _axis_rotation(u, angle, out):  # Rodrigues: R = E + s [u]x + (1 - c) [u]x^2
-    c = np.cos(angle)
-    s = np.sin(angle)
-    k = 1.0 - c
-    x, y, z = u[0], u[1], u[2]
-    out[0, 0] = c + k * x * x
-    out[0, 1] = k * x * y - s * z
-    out[0, 2] = k * x * z + s * y
-    out[1, 0] = k * y * x + s * z
-    out[1, 1] = c + k * y * y
-    out[1, 2] = k * y * z - s * x
-    out[2, 0] = k * z * x - s * y
-    out[2, 1] = k * z * y + s * x
-    out[2, 2] = c + k * z * z
 
 
 @njit(cache=True, inline="always")
@@ -125,7 +109,7 @@ def _rnea_batch(parent, kinds, axis, prot, ptra, mass, lever, inertia, q, qd, qd
                     c = np.cos(q[t, j])
                     s = np.sin(q[t, j])
                     if kind == GENERIC:
-                        _axis_rotation(axis[j], q[t, j], Qm[j])
+                        axis_rotation(axis[j], q[t, j], Qm[j])
                 C[j, 0], C[j, 1] = c, s
                 o0, o1, o2 = W[p, 0], W[p, 1], W[p, 2]
                 r0, r1, r2 = P[j, 0], P[j, 1], P[j, 2]

@@ -32,7 +32,8 @@ BLOCK = 256  # samples per parallel task; scratch arrays are allocated once per 
 
 
 @njit(cache=True, fastmath=False, inline="always")
-def _rotation(u, angle, out):  # Rodrigues: R = E + s [u]x + (1 - c) [u]x^2
+def axis_rotation(u, angle, out):
+    """Rodrigues: ``out`` = R = E + s [u]x + (1 - c) [u]x^2, the turn by ``angle`` about the unit ``u`` (compiled)."""
     c = np.cos(angle)
     s = np.sin(angle)
     k = 1.0 - c
@@ -100,7 +101,7 @@ def _crba_batch(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrel
                     Sv[j, 1] = uw1
                     Sv[j, 2] = uw2
                 else:
-                    _rotation(axis[j], q[t, j], Q)
+                    axis_rotation(axis[j], q[t, j], Q)
                     for r in range(3):
                         for c in range(3):
                             R[w, r, c] = A[r, 0] * Q[0, c] + A[r, 1] * Q[1, c] + A[r, 2] * Q[2, c]
