@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import socket
 import time
 
@@ -82,6 +83,66 @@ def test_cache_entry_found_under_another_name(tmp_path):
     assert cache.get("ef" * 20, "x.csv") is None  # a damaged entry is recomputed
 
 
+def test_memo_predicts_misses_without_reading(tmp_path):
+    """The memo of the last run's hashes says whether a batch is likely to compute anything."""
+    import os
+
+    from inertia_study.io.fleet.cache import result_key
+    from inertia_study.io.fleet.inputs import content_hash
+
+    cache = ResultCache(tmp_path / "cache")
+    paths = [tmp_path / "a.csv", tmp_path / "b.csv"]
+    for k, path in enumerate(paths):
+        path.write_text(f"t,A1\n0,{k}\n")
+    names, prints = [str(p) for p in paths], ["opts", "opts"]
+    assert cache.likely_misses(names, prints)  # no memo yet
+    hashes = [content_hash(p) for p in paths]
+    cache.remember(names, hashes)
+    assert cache.likely_misses(names, prints)  # remembered, but no entries
+    for path, content in zip(names, hashes):
+        cache.put(result_key(content, "opts"), {"path": path, "error": None})
+    assert not cache.likely_misses(names, prints)
+    assert cache.likely_misses(names, ["other options", "opts"])  # other keys
+    assert cache.likely_misses([*names, str(tmp_path / "new.csv")], [*prints, "opts"])
+    stamp = os.stat(paths[1])
+    os.utime(paths[1], ns=(stamp.st_atime_ns, stamp.st_mtime_ns + 1000))  # touched: maybe changed
+    assert cache.likely_misses(names, prints)
+    (tmp_path / "cache" / "inputs.json").write_text("{not json")
+    assert cache.likely_misses(names, prints)
+
+
+def test_workers_forked_only_from_a_process_without_threads():
+    """A fresh process forks its local workers; after numba's threads or any thread, it spawns them."""
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    code = ("import threading, numpy as np\n"
+            "from numba import njit, prange\n"
+            "from inertia_study.io.fleet.cluster import start_method\n"
+            "print(start_method())\n"
+            "@njit(parallel=True)\n"
+            "def total(x):\n"
+            "    s = 0.0\n"
+            "    for i in prange(len(x)):\n"
+            "        s += x[i]\n"
+            "    return s\n"
+            "total(np.ones(4))\n"
+            "print(start_method())\n")
+    done = subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(ROOT)},
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == (["fork", "spawn"] if sys.platform.startswith("linux") else ["spawn", "spawn"])
+    code = ("import threading, time\n"
+            "from inertia_study.io.fleet.cluster import start_method\n"
+            "threading.Thread(target=time.sleep, args=(1,)).start()\n"
+            "print(start_method())\n")
+    done = subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(ROOT)},
+                          capture_output=True, text=True, timeout=120)
+    assert done.stdout.split() == ["spawn"], done.stderr
+
+
 def test_empty_folder(tmp_path):
     (tmp_path / "empty").mkdir()
     assert_one_line_error(run("batch", tmp_path / "empty", "--robot", ROBOT, "-o", tmp_path / "out"),
@@ -129,6 +190,36 @@ def test_local_cluster_by_default(tmp_path, robot, recording):
     expected = json.loads(run("analyze", "--robot", ROBOT, "--trajectory", recording, "--json", "--frame", "motor").stdout)
     good = next(r for r in summary["recordings"] if r["error"] is None)
     np.testing.assert_allclose(good["max_abs"], expected["max_abs"], rtol=1e-12, atol=0)
+
+
+@pytest.mark.slow  # a fresh process starts a LocalCluster: about 5 s
+def test_command_forks_its_workers(tmp_path, robot, recording):
+    """`inertia-study batch` as a command: its workers are forked, its rows those of `analyze --json`."""
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    write_csv_trajectory(recording.parent / "s.csv", motion(robot, 2, duration=1.0))
+    code = ("import sys\n"
+            "import inertia_study.io.fleet.cluster as cluster\n"
+            "chosen = cluster.start_method\n"
+            "cluster.start_method = lambda: print('workers started by', chosen(), file=sys.stderr) or chosen()\n"
+            "from inertia_study.cli import main\n"
+            "sys.argv = ['inertia-study', *sys.argv[1:]]\n"
+            "main()\n")
+    done = subprocess.run([sys.executable, "-c", code, "batch", str(recording.parent), "--robot", ROBOT, "-o",
+                           str(tmp_path / "out"), "--workers", "2", "--plain"],
+                          env={**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    method = "fork" if sys.platform.startswith("linux") else "spawn"
+    assert f"workers started by {method}" in done.stderr
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert [r["error"] for r in summary["recordings"]] == [None, None]
+    for row in summary["recordings"]:
+        expected = json.loads(run("analyze", "--robot", ROBOT, "--trajectory", row["path"], "--json").stdout)
+        np.testing.assert_allclose(row["max_abs"], expected["max_abs"], rtol=1e-12, atol=0)
 
 
 def test_passes_over_ranges_join_into_the_whole_study(robot):

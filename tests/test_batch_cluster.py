@@ -280,6 +280,10 @@ def test_interrupt_keeps_finished_results(scheduler, tmp_path):
         run_batch(plan, scheduler=scheduler, on_progress=ctrl_c)
     again = run_batch(plan, scheduler=scheduler)
     assert again.cache_hits == 1 and again.computed == 3
+    assert again.cluster_start > 0  # the memo knew of misses: reached before hashing
+    done = run_batch(plan, scheduler=scheduler)
+    assert done.cache_hits == 4 and done.computed == 0
+    assert done.cluster_start == 0  # every file as the memo remembers it: no scheduler reached
 
 
 def test_long_recording_split_into_range_tasks(scheduler, tmp_path):

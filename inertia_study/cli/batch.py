@@ -75,17 +75,21 @@ class BarProgress:
                                  TextColumn("{task.fields[eta]}"), TextColumn("{task.fields[state]}"),
                                  console=Console(stderr=True), transient=False)
         self.task = self.progress.add_task("batch", total=total, rate="", eta="", state="")
-        self.progress.start()
+        self.started = False  # drawn from the first recording on: no drawing thread while workers are forked
 
     def __call__(self, progress) -> None:
         """Advance the bar."""
+        if not self.started:
+            self.progress.start()
+            self.started = True
         state = f"{progress.cached} cached, {progress.failed} failed" if progress.cached or progress.failed else ""
         self.progress.update(self.task, completed=progress.done, rate=rate_text(progress.rate),
                              eta=eta_text(progress.eta), state=state)
 
     def close(self) -> None:
         """Stop drawing."""
-        self.progress.stop()
+        if self.started:
+            self.progress.stop()
 
 
 @app.command("batch")

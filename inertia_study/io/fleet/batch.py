@@ -1,10 +1,15 @@
 """A batch run: the recordings, what the cache already has, the rest on Dask, the fleet outputs.
 
 :func:`plan_batch` checks everything that can be checked before a cluster starts (inputs,
-output folder, robot) and hashes each recording; :func:`run_batch` takes the cached rows and
+output folder, robot); :func:`run_batch` hashes each recording, takes the cached rows and
 submits one task per remaining recording (:func:`~inertia_study.io.fleet.tasks.study_recording`),
 storing each row in the cache as soon as it arrives; :func:`write_batch` writes the tables,
 ``summary.json`` and the report.
+
+A batch that will compute something starts its cluster before hashing, so the workers load
+the robot and the kernels while the recordings are hashed (the cache's memo of the last
+run's hashes, by file size and modification time, tells beforehand whether every recording
+is likely a cache hit; the content hashes alone decide what is one).
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import json
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,6 +42,7 @@ from inertia_study.model.robot import Robot
 from inertia_study.version import __version__
 
 CACHE_FOLDER = "cache"
+HASH_THREADS = 4  # hashlib releases the GIL: the reads of one overlap the hashing of another
 
 
 class BatchInterrupted(InertiaStudyError, RuntimeError):
@@ -52,7 +59,6 @@ class BatchPlan:
         robot_spec: how workers load it.
         settings: the study settings of every recording.
         jobs: one per recording, in input order.
-        keys: the cache key of each job.
 
     """
 
@@ -61,7 +67,10 @@ class BatchPlan:
     robot_spec: RobotSpec
     settings: StudySettings
     jobs: tuple[RecordingJob, ...]
-    keys: tuple[str, ...]
+
+    def fingerprints(self) -> list[str]:
+        """The fingerprint of each job's settings (the part of its cache key besides its content)."""
+        return [settings_fingerprint(self.robot_spec, settings_for(Path(job.path), self.settings)) for job in self.jobs]
 
 
 @dataclass
@@ -116,7 +125,10 @@ class BatchResult:
         peak_rss: the largest peak RSS reported by each worker [bytes].
         rss_first: each worker's peak RSS after its first task [bytes].
         wall: seconds from submitting the first task to the last result.
-        warm_up: seconds to load the robot and kernels on the workers before that.
+        warm_up: seconds to load the robot and kernels on the workers before that (while
+            the recordings are hashed when the cluster started first).
+        hashing: seconds to hash the recordings.
+        cluster_start: seconds to start the local cluster or reach the scheduler (0: none).
 
     """
 
@@ -130,6 +142,8 @@ class BatchResult:
     rss_first: dict[str, int] = field(default_factory=dict)
     wall: float = 0.0
     warm_up: float = 0.0
+    hashing: float = 0.0
+    cluster_start: float = 0.0
 
     @property
     def failed(self) -> list[dict]:
@@ -189,8 +203,8 @@ def batch_options(plan: BatchPlan) -> dict:
 
 
 def plan_batch(inputs: Sequence[str | Path], output: Path, *, robot: Robot, robot_spec: RobotSpec,
-               settings: StudySettings, hash_threads: int = 4) -> BatchPlan:
-    """Find the recordings, check the output folder, hash every recording.
+               settings: StudySettings) -> BatchPlan:
+    """Find the recordings and check the output folder (nothing is read yet).
 
     Raises:
         BatchInputError: an input names no recording.
@@ -202,12 +216,14 @@ def plan_batch(inputs: Sequence[str | Path], output: Path, *, robot: Robot, robo
         check_output_folder(output)
     recordings = find_recordings(inputs, exclude=[output])
     check_output_folder(output)
-    with ThreadPoolExecutor(max_workers=hash_threads) as pool:  # hashlib releases the GIL
-        hashes = list(pool.map(content_hash, recordings))
     jobs = tuple(RecordingJob(path=str(path), robot=robot_spec, settings=settings) for path in recordings)
-    keys = tuple(result_key(h, settings_fingerprint(robot_spec, settings_for(path, settings)))
-                 for h, path in zip(hashes, recordings))
-    return BatchPlan(output=output, robot=robot, robot_spec=robot_spec, settings=settings, jobs=jobs, keys=keys)
+    return BatchPlan(output=output, robot=robot, robot_spec=robot_spec, settings=settings, jobs=jobs)
+
+
+def hash_inputs(plan: BatchPlan, *, threads: int = HASH_THREADS) -> list[str]:
+    """The content hash of every recording of ``plan``, in order."""
+    with ThreadPoolExecutor(max_workers=threads) as pool:  # hashlib releases the GIL
+        return list(pool.map(content_hash, [Path(job.path) for job in plan.jobs]))
 
 
 def lost_task(job: RecordingJob, err: BaseException) -> dict:
@@ -228,87 +244,129 @@ def run_batch(plan: BatchPlan, *, scheduler: str | None = None, workers: int | N
         on_progress: called after each recording (cached ones first).
 
     Raises:
+        BatchInputError: a recording cannot be read.
         ClusterError: the scheduler cannot be reached.
         BatchInterrupted: Ctrl-C; every recording finished so far is in the cache.
 
     """
     cache = ResultCache(plan.output / CACHE_FOLDER)
-    total = len(plan.jobs)
-    rows: list[dict | None] = [None] * total
+    fingerprints = plan.fingerprints()
     result = BatchResult(rows=[])
-    progress = BatchProgress(total=total)
+    with ExitStack() as stack:
+        cluster = None
+        if cache.likely_misses([job.path for job in plan.jobs], fingerprints):
+            cluster = stack.enter_context(Cluster(plan, scheduler=scheduler, workers=workers, result=result))
+        started = time.perf_counter()
+        hashes = hash_inputs(plan)
+        result.hashing = time.perf_counter() - started
+        keys = [result_key(h, f) for h, f in zip(hashes, fingerprints)]
+        cache.remember([job.path for job in plan.jobs], hashes)
+        rows, todo, progress = cached_rows(plan, keys, cache, result, on_progress)
+        if todo:
+            if cluster is None:
+                cluster = stack.enter_context(Cluster(plan, scheduler=scheduler, workers=workers, result=result))
+            try:
+                compute(plan, keys, todo, rows, cache, result, progress, on_progress, cluster=cluster)
+            except KeyboardInterrupt:
+                done = sum(cache.entry(key).is_file() for key in keys)  # what a rerun will find
+                raise BatchInterrupted(f"interrupted: {done} of {len(keys)} recordings done, their results kept in "
+                                       f"{plan.output / CACHE_FOLDER}; run the same command again to do the rest") from None
+    result.rows = [row for row in rows if row is not None]
+    return result
+
+
+def cached_rows(plan: BatchPlan, keys: Sequence[str], cache: ResultCache, result: BatchResult,
+                on_progress: Callable[[BatchProgress], None] | None) -> tuple[list[dict | None], list[int], BatchProgress]:
+    """The rows the cache has (None for the others), the indices still to compute, the progress so far."""
     report = on_progress or (lambda _: None)
+    rows: list[dict | None] = [None] * len(keys)
+    progress = BatchProgress(total=len(keys))
     todo = []
-    for index, (job, key) in enumerate(zip(plan.jobs, plan.keys)):
-        rows[index] = cache.get(key, job.path)
-        if rows[index] is None:
+    for index, (job, key) in enumerate(zip(plan.jobs, keys)):
+        row = rows[index] = cache.get(key, job.path)
+        if row is None:
             todo.append(index)
             continue
         result.cache_hits += 1
         progress.done += 1
         progress.cached += 1
-        progress.failed += rows[index]["error"] is not None  # type: ignore[index]
-        progress.row = rows[index]
+        progress.failed += row["error"] is not None
+        progress.row = row
         report(progress)
-    if todo:
-        try:
-            compute(plan, todo, rows, cache, result, progress, report, scheduler=scheduler, workers=workers)
-        except KeyboardInterrupt:
-            done = sum(cache.entry(key).is_file() for key in plan.keys)  # what a rerun will find
-            raise BatchInterrupted(f"interrupted: {done} of {total} recordings done, their results kept in "
-                                   f"{plan.output / CACHE_FOLDER}; run the same command again to do the rest") from None
-    result.rows = [row for row in rows if row is not None]
-    return result
+    return rows, todo, progress
 
 
-def compute(plan: BatchPlan, todo: list[int], rows: list[dict | None], cache: ResultCache, result: BatchResult,
-            progress: BatchProgress, report: Callable[[BatchProgress], None], *, scheduler: str | None,
-            workers: int | None) -> None:
+class Cluster:
+    """The batch's Dask client, its workers warming up from the moment it starts (a context manager).
+
+    On entering, the local cluster starts (or the scheduler is reached) and every worker is
+    given its warm-up task (:func:`~inertia_study.io.fleet.tasks.warm_worker`: the robot and
+    the kernels), which runs while the caller goes on (hashing the recordings);
+    :meth:`ready` waits for the warm-ups, so the recordings' tasks are timed alone.
+    """
+
+    def __init__(self, plan: BatchPlan, *, scheduler: str | None, workers: int | None, result: BatchResult) -> None:
+        self.plan, self.scheduler, self.workers, self.result = plan, scheduler, workers, result
+        self.stack = ExitStack()
+        self.warming: list = []
+        self.started = 0.0
+
+    def __enter__(self) -> Cluster:
+        from inertia_study.io.fleet.cluster import dask_client
+
+        started = time.perf_counter()
+        self.client = self.stack.enter_context(dask_client(self.scheduler, workers=self.workers))
+        self.started = time.perf_counter()
+        self.result.cluster_start = self.started - started
+        addresses = sorted(self.client.scheduler_info(n_workers=-1)["workers"])[:len(self.plan.jobs)]
+        self.warming = [self.client.submit(warm_worker, self.plan.robot_spec, self.plan.settings.method,
+                                           workers=[address], allow_other_workers=False, pure=False,
+                                           key=f"inertia-study-warm-up-{address}")
+                        for address in addresses]
+        return self
+
+    def ready(self):
+        """The client, once every worker has loaded the robot and the kernels."""
+        for outcome in self.client.gather(self.warming):
+            self.result.robot_loads += bool(outcome["robot_loaded"])
+        self.warming = []
+        self.result.warm_up = time.perf_counter() - self.started
+        return self.client
+
+    def __exit__(self, *exc) -> None:
+        self.stack.close()
+
+
+def compute(plan: BatchPlan, keys: Sequence[str], todo: list[int], rows: list[dict | None], cache: ResultCache,
+            result: BatchResult, progress: BatchProgress, on_progress: Callable[[BatchProgress], None] | None, *,
+            cluster: Cluster) -> None:
     """Submit ``todo`` (indices into ``plan.jobs``) and fold each result in as it arrives."""
     from distributed import as_completed
 
-    from inertia_study.io.fleet.cluster import dask_client
-
-    with dask_client(scheduler, workers=workers) as client:
-        warm_up(client, plan, len(todo), result)
-        started = time.perf_counter()
-        futures = {client.submit(study_recording, plan.jobs[i], key=f"inertia-study-{plan.keys[i]}-{i}", pure=False): i
-                   for i in todo}
-        for future in as_completed(futures, loop=client.loop):
-            index = futures[future]
-            try:
-                outcome = future.result()
-            except Exception as err:  # noqa: BLE001 (the worker died or the task could not run)
-                outcome = lost_task(plan.jobs[index], err)
-            future.release()
-            row = outcome["row"]
-            if outcome["cacheable"]:
-                cache.put(plan.keys[index], row)
-            rows[index] = row
-            fold(result, outcome)
-            progress.done += 1
-            progress.failed += row["error"] is not None
-            progress.samples += row["samples"] or 0
-            progress.elapsed = time.perf_counter() - started
-            progress.row = row
-            report(progress)
-        result.wall = time.perf_counter() - started
-
-
-def warm_up(client, plan: BatchPlan, tasks: int, result: BatchResult) -> None:
-    """Load the robot and the kernels on up to ``tasks`` workers at once, before the recordings' tasks.
-
-    Every worker pays this once whatever it does first; done here, the first recording of each
-    worker is timed alone, and the robot loads are counted in ``result``.
-    """
-    addresses = sorted(client.scheduler_info(n_workers=-1)["workers"])[:tasks]
+    report = on_progress or (lambda _: None)
+    client = cluster.ready()
     started = time.perf_counter()
-    futures = [client.submit(warm_worker, plan.robot_spec, plan.settings.method, workers=[address],
-                             allow_other_workers=False, pure=False, key=f"inertia-study-warm-up-{address}")
-               for address in addresses]
-    for outcome in client.gather(futures):
-        result.robot_loads += bool(outcome["robot_loaded"])
-    result.warm_up = time.perf_counter() - started
+    futures = {client.submit(study_recording, plan.jobs[i], key=f"inertia-study-{keys[i]}-{i}", pure=False): i
+               for i in todo}
+    for future in as_completed(futures, loop=client.loop):
+        index = futures[future]
+        try:
+            outcome = future.result()
+        except Exception as err:  # noqa: BLE001 (the worker died or the task could not run)
+            outcome = lost_task(plan.jobs[index], err)
+        future.release()
+        row = outcome["row"]
+        if outcome["cacheable"]:
+            cache.put(keys[index], row)
+        rows[index] = row
+        fold(result, outcome)
+        progress.done += 1
+        progress.failed += row["error"] is not None
+        progress.samples += row["samples"] or 0
+        progress.elapsed = time.perf_counter() - started
+        progress.row = row
+        report(progress)
+    result.wall = time.perf_counter() - started
 
 
 def fold(result: BatchResult, outcome: dict) -> None:

@@ -5,16 +5,24 @@ else the result depends on (robot and drives files, frame, method, reading and c
 options, the package version). Each entry is written atomically when its recording is done,
 so an interrupted batch keeps every finished result and a rerun computes only the rest. A
 hit found under another path (a renamed or copied file) is given the new path.
+
+Beside the entries, ``inputs.json`` remembers each recording's content hash with its size and
+modification time when it was hashed. It only predicts, before hashing, whether a batch is
+likely to compute anything (and so to need its cluster started early); the hashes computed
+in each run alone decide what is a hit.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
+from collections.abc import Sequence
 from pathlib import Path
 
 from inertia_study.io.writers.outputs import write_text_atomic
 
+MEMO = "inputs.json"  # path -> [size, mtime_ns, content hash] of the last run
 CACHE_FORMAT = 3  # bump when a row or a key changes meaning (2: drive checks; 3: SHA-256 content hashes)
 
 
@@ -63,3 +71,41 @@ class ResultCache:
         target = self.entry(key)
         target.parent.mkdir(parents=True, exist_ok=True)
         write_text_atomic(target, json.dumps(row, allow_nan=True))
+
+    def likely_misses(self, paths: Sequence[str], fingerprints: Sequence[str]) -> bool:
+        """Whether some recording is likely not in the cache, judged without reading any.
+
+        True unless every path has the size and modification time the memo remembers and an
+        entry under the key of the remembered hash.
+        """
+        memo = self.memo()
+        for path, fingerprint in zip(paths, fingerprints):
+            known = memo.get(os.path.abspath(path))
+            if not isinstance(known, list) or len(known) != 3 or known[:2] != file_stamp(path) or not self.entry(result_key(known[2], fingerprint)).is_file():
+                return True
+        return False
+
+    def remember(self, paths: Sequence[str], hashes: Sequence[str]) -> None:
+        """Add the content hashes of ``paths`` (just computed) to the memo."""
+        memo = self.memo()
+        for path, content in zip(paths, hashes):
+            memo[os.path.abspath(path)] = [*file_stamp(path), content]
+        self.folder.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(self.folder / MEMO, json.dumps(memo))
+
+    def memo(self) -> dict[str, list]:
+        """The remembered ``path -> [size, mtime_ns, hash]`` (empty when absent or unreadable)."""
+        try:
+            memo = json.loads((self.folder / MEMO).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return {}
+        return memo if isinstance(memo, dict) else {}
+
+
+def file_stamp(path: str) -> list:
+    """``[size, mtime_ns]`` of a file, or ``[-1, -1]`` when it cannot be read."""
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return [-1, -1]
+    return [stat.st_size, stat.st_mtime_ns]

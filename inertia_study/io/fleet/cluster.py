@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import os
+import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -23,6 +24,36 @@ WORKERS_TIMEOUT = 60.0  # [s] to wait for the workers asked for on an existing c
 # (scheduler, nannies and workers together), 3.6 % at 1 s.
 LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s"}
 UNSET_ENVIRON = ("MALLOC_TRIM_THRESHOLD_",)
+
+
+def start_method() -> str:
+    """How a local cluster's nannies start their workers: ``fork`` where it is safe, else ``spawn``.
+
+    A forked worker starts in a tenth of a second with this process' modules already imported
+    (a spawned one imports numpy, Pinocchio, Dask and this package again: about a second on
+    each core, docs/fleet.md). Forking is used on Linux only, and only from a process without
+    threads (:func:`fork_safe`): the command's own process computes nothing before its cluster
+    starts. Dask's ``distributed.worker.multiprocessing-method`` set by the user wins.
+    """
+    import dask
+
+    chosen = dask.config.get("distributed.worker.multiprocessing-method", default="spawn")
+    if chosen != "spawn" or not sys.platform.startswith("linux"):
+        return chosen
+    return "fork" if fork_safe() else "spawn"
+
+
+def fork_safe() -> bool:
+    """Whether this process may fork workers: no thread of its own yet, and none in a library.
+
+    No other Python thread (the forked child would inherit its locks, held or not), numba's
+    threading layer not started, and rerun not imported (its threads are not Python's).
+    """
+    import threading
+
+    parallel = sys.modules.get("numba.np.ufunc.parallel")
+    numba_threads = parallel is not None and getattr(parallel, "_is_initialized", True)
+    return threading.active_count() == 1 and not numba_threads and "rerun" not in sys.modules
 
 
 def spawn_environ(workers: int) -> dict:
@@ -88,7 +119,8 @@ def dask_client(scheduler: str | None = None, *, workers: int | None = None,
             raise ClusterError(f"cannot reach the Dask scheduler at {scheduler!r} within {timeout:g} s ({text})") from None
     else:
         count = workers or machine_cores()
-        with dask.config.set(LOCAL_WORKER_CONFIG | {"distributed.nanny.pre-spawn-environ": spawn_environ(count)}):
+        with dask.config.set(LOCAL_WORKER_CONFIG | {"distributed.nanny.pre-spawn-environ": spawn_environ(count),
+                                                    "distributed.worker.multiprocessing-method": start_method()}):
             cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=logging.ERROR)
             client = Client(cluster, set_as_default=False)
