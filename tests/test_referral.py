@@ -130,3 +130,12 @@ def test_efficiency_outside_zero_one_is_refused(drives):
             dataclasses.replace(drives, efficiency=np.full(6, bad))
     assert Drives.none(3).efficiency.tolist() == [1.0, 1.0, 1.0]
     assert dataclasses.replace(drives, efficiency=None).efficiency.tolist() == [1.0] * 6
+
+
+def test_conversions_into_a_given_array_are_the_same_numbers(drives, rng):
+    qd, tau = rng.normal(size=(5, 6)), rng.normal(size=(5, 6))
+    speed, torque = np.empty((5, 6)), np.empty((5, 6))
+    assert drives.motor_speed(qd, out=speed) is speed
+    assert drives.motor_torque(tau, out=torque) is torque
+    np.testing.assert_array_equal(speed, qd * drives.gear_ratio)
+    np.testing.assert_array_equal(torque, tau / drives.gear_ratio)

@@ -18,6 +18,7 @@ from inertia_study.dynamics.torque import (
     PARTS,
     LoadError,
     Loads,
+    TorqueModel,
     iter_torques,
     joint_torques,
     parse_gravity,
@@ -215,3 +216,49 @@ def test_random_trees_with_unaligned_and_prismatic_joints(seed, rng):
         expected = (pin.rnea(model, data, q, trajectory.qd[k], trajectory.qdd[k])
                     + pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED).T @ WRENCH)
         np.testing.assert_allclose(out["link"][k], expected, rtol=0, atol=RTOL * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("name", ["ur5", "rl15", "tree"])
+def test_one_pass_kernel_equals_the_separate_routes(robots, name, rng):
+    """H and the torques from the one compiled pass are the numbers of iter_inertia then the RNEA kernel."""
+    from inertia_study.analysis.statistics import study_inertia
+    from inertia_study.analysis.torques import TorqueSink
+    from inertia_study.dynamics.inertia import iter_inertia
+    from inertia_study.model.random_robot import random_robot, random_tree_model
+
+    robot = (random_robot(random_tree_model(9, seed=8, prismatic=0.4, branching=0.5)) if name == "tree"
+             else with_friction(robots[name], rng))
+    trajectory = random_trajectory(robot, rng, samples=700)  # chunks of 300: several blocks of 256, a short last one
+    loads = Loads(wrench=WRENCH, wrench_frame=robot.model.names[robot.model.njoints - 1])
+    separate, fused = TorqueModel(robot, loads), TorqueModel(robot, loads)
+    for samples, H in iter_inertia(robot, trajectory.q, chunk_size=300):
+        expected = separate.compute(samples, H, trajectory)
+        H_fused = np.full_like(H, np.nan)
+        found = fused.compute_with_inertia(samples, H_fused, trajectory)
+        np.testing.assert_array_equal(H_fused, H)
+        for part in PARTS:
+            np.testing.assert_array_equal(found.parts[part], expected.parts[part])
+        for series in ("link", "motor", "motor_speed"):
+            np.testing.assert_array_equal(getattr(found, series), getattr(expected, series))
+    # the study takes the torque sink's one pass, and gets the same statistics as without it
+    seen = []
+    sink = TorqueSink(robot, trajectory, loads)
+    with_sink = study_inertia(robot, trajectory, chunk_size=300, sinks=[sink, lambda s, H: seen.append(H.copy())])
+    alone = study_inertia(robot, trajectory, chunk_size=300)
+    assert len(seen) == 3
+    for field in ("min", "max", "mean", "std", "max_abs", "argmax_abs"):
+        np.testing.assert_array_equal(getattr(with_sink, field), getattr(alone, field))
+    expected = study_torques_separately(robot, trajectory, loads)
+    np.testing.assert_array_equal(sink.result().link.rms, expected.link.rms)
+    np.testing.assert_array_equal(sink.result().motor.peak, expected.motor.peak)
+
+
+def study_torques_separately(robot, trajectory, loads):
+    """The torque statistics through iter_inertia and TorqueSink.__call__ (no one-pass kernel)."""
+    from inertia_study.analysis.torques import TorqueSink
+    from inertia_study.dynamics.inertia import iter_inertia
+
+    sink = TorqueSink(robot, trajectory, loads)
+    for samples, H in iter_inertia(robot, trajectory.q, chunk_size=300):
+        sink(samples, H)
+    return sink.result()

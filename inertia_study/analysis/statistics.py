@@ -7,7 +7,7 @@ the ``paper`` and ``motor`` frames afterwards.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -179,6 +179,27 @@ class ElementAccumulator:
         )
 
 
+def inertia_chunks(robot: Robot, trajectory: Trajectory, sinks: Sequence[ChunkSink], *, method: str = DEFAULT_METHOD,
+                   chunk_size: int = CHUNK_SIZE, samples: slice | None = None) -> Iterator[tuple[slice, np.ndarray]]:
+    """``(samples, H)`` chunk by chunk over ``samples`` (default: all) of ``trajectory``, indices into the whole.
+
+    H comes from the first sink that computes it together with its own work
+    (``sink.inertia_chunks(samples, method=..., chunk_size=...)`` returning an iterator, as
+    :class:`~inertia_study.analysis.torques.TorqueSink` does: H and the torques in one compiled
+    pass), else from :func:`~inertia_study.dynamics.inertia.iter_inertia`. The same numbers either way.
+    """
+    samples = samples or slice(0, trajectory.samples)
+    for sink in sinks:
+        offer = getattr(sink, "inertia_chunks", None)
+        chunks = offer(samples, method=method, chunk_size=chunk_size) if offer is not None else None
+        if chunks is not None:
+            yield from chunks
+            return
+    start = samples.start or 0
+    for chunk, H in iter_inertia(robot, trajectory.q[samples], method=method, chunk_size=chunk_size):
+        yield slice(chunk.start + start, chunk.stop + start), H
+
+
 def study_inertia(
     robot: Robot,
     trajectory: Trajectory,
@@ -193,7 +214,7 @@ def study_inertia(
     stream the matrices to files while memory stays at one chunk.
     """
     accumulator = ElementAccumulator(robot.n)
-    for samples, H in iter_inertia(robot, trajectory.q, method=method, chunk_size=chunk_size):
+    for samples, H in inertia_chunks(robot, trajectory, sinks, method=method, chunk_size=chunk_size):
         with stage("statistics"):
             accumulator.add(samples, H)
         for sink in sinks:

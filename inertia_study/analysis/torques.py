@@ -8,7 +8,7 @@ mechanical power at the motor shaft (positive while the motor drives).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -200,15 +200,44 @@ class TorqueSink:
         self.trajectory = trajectory
         self.accumulator = TorqueAccumulator(self.model)
         self.consumers = tuple(consumers)
+        self._ready: tuple[int, TorqueChunk] | None = None  # the chunk computed with its H
 
     def subscribe(self, consumer: ChunkConsumer) -> None:
         """Also hand each chunk's torques to ``consumer`` (``consumer(samples, chunk)``; the arrays are reused)."""
         self.consumers = (*self.consumers, consumer)
 
+    def inertia_chunks(self, samples: slice, *, method: str, chunk_size: int) -> Iterator[tuple[slice, np.ndarray]] | None:
+        """``(samples, H)`` of the range ``samples`` with this sink's torques computed in the same pass, or None.
+
+        With the default method (``crba-batched``) H and the RNEA torques come from one compiled
+        kernel (:meth:`~inertia_study.dynamics.torque.TorqueModel.compute_with_inertia`: the same
+        numbers as ``iter_inertia`` and :meth:`__call__`, sooner); the sink, called next with
+        each chunk, then finishes that chunk's torques instead of computing them again.
+        :func:`~inertia_study.analysis.statistics.inertia_chunks` takes this source when a sink offers one.
+        """
+        if method != DEFAULT_METHOD:
+            return None
+        return self._fused(samples, chunk_size)
+
+    def _fused(self, samples: slice, chunk_size: int) -> Iterator[tuple[slice, np.ndarray]]:
+        n = self.model.robot.n
+        start, stop = samples.start or 0, samples.stop
+        buffer = np.empty((min(chunk_size, max(stop - start, 1)), n, n))
+        for a in range(start, stop, chunk_size):
+            chunk_samples = slice(a, min(a + chunk_size, stop))
+            H = buffer[: chunk_samples.stop - a]
+            self._ready = (a, self.model.compute_with_inertia(chunk_samples, H, self.trajectory))
+            yield chunk_samples, H
+        self._ready = None
+
     def __call__(self, samples: slice, H: np.ndarray) -> None:
         """Take the chunk of H ``(k, n, n)`` of ``samples``."""
         with stage("torques"):
-            chunk = self.model.compute(samples, H, self.trajectory)
+            ready = self._ready
+            if ready is not None and ready[0] == samples.start:  # computed with H (inertia_chunks)
+                chunk = ready[1]
+            else:
+                chunk = self.model.compute(samples, H, self.trajectory)
             self.accumulator.add(samples, chunk)
         for consumer in self.consumers:
             consumer(samples, chunk)

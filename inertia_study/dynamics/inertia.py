@@ -50,7 +50,10 @@ def inertia_function(robot: Robot, *, method: str = DEFAULT_METHOD) -> InertiaFu
     def evaluate(q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         H = np.empty((len(q), robot.n, robot.n)) if out is None else out
         backend.compute(q, H)
-        H[:, diagonal, diagonal] += reflected
+        if H.flags.c_contiguous:  # the diagonals as one strided view: no fancy-index gather and scatter
+            H.reshape(len(H), -1)[:, :: robot.n + 1] += reflected
+        else:
+            H[:, diagonal, diagonal] += reflected
         return H
 
     return evaluate

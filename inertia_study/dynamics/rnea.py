@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from inertia_study.dynamics.backends.batched import axis_rotation
+from inertia_study.dynamics.backends.batched import axis_rotation_cs, crba_sample, unrelated_pairs
 from inertia_study.dynamics.backends.chain import Chain
 
 BLOCK = 256  # samples per parallel task; scratch arrays are allocated once per block
@@ -76,17 +76,38 @@ def _to_parent(prot, Q, j, kind, c, s, x0, x1, x2):
 
 @njit(cache=True, parallel=True, nogil=True)
 def _rnea_batch(parent, kinds, axis, prot, ptra, mass, lever, inertia, q, qd, qdd, H, gravity,
-                wrench, path, wrench_point, diagonal, coupling, coriolis, gravity_out, external, total_out):
+                wrench, path, wrench_point, diagonal, coupling, coriolis, gravity_out, external, total_out,
+                with_inertia, prismatic, unrelated, reflected):
+    """The torque parts of every sample given its H; with ``with_inertia``, H is computed first, into ``H``.
+
+    With ``with_inertia`` each sample's H is the batched CRBA's (:func:`~inertia_study.dynamics.backends.batched.crba_sample`,
+    fixed base) plus ``reflected`` on its diagonal, the rotors as
+    :func:`~inertia_study.dynamics.inertia.inertia_function` adds them: the cosines, sines and
+    rotations are taken once for both algorithms, and the sample's H is used while it is in the cache.
+    """
     n = parent.shape[0]
     T = q.shape[0]
     blocks = (T + BLOCK - 1) // BLOCK
     for b in prange(blocks):
+        R = np.zeros((n + 1, 3, 3))  # the CRBA's scratch (backends/batched.py)
+        Pw = np.zeros((n + 1, 3))
+        R[0, 0, 0] = 1.0
+        R[0, 1, 1] = 1.0
+        R[0, 2, 2] = 1.0
+        Sv = np.empty((n, 3))
+        Sw = np.empty((n, 3))
+        M = np.empty(n)
+        Hm = np.empty((n, 3))
+        Ib = np.empty((n, 3, 3))
+        A = np.empty((3, 3))
+        no_lever = np.zeros(3)
+        no_inertia = np.zeros((3, 3))
         W = np.zeros((n + 1, 3))  # angular velocity of joint j's frame at j + 1, in that frame; 0 is the base
         Al = np.zeros((n + 1, 3))  # its angular acceleration (velocity products only)
         Ac = np.zeros((n + 1, 3))  # the linear acceleration of its origin
         G = np.zeros((n + 1, 3))  # the base's acceleration -g0 that stands for gravity
         C = np.empty((n, 2))  # cos, sin of each revolute joint
-        Qm = np.zeros((n, 3, 3))  # rotation of a joint about a general axis
+        Qm = np.zeros((n, 3, 3))  # rotation of a joint about a general axis (of every revolute joint with_inertia)
         P = np.empty((n, 3))  # the joint frame's origin in its parent's frame
         F = np.empty((n, 3))  # force and moment (about the joint frame's origin) the subtree needs
         N = np.empty((n, 3))
@@ -94,23 +115,30 @@ def _rnea_batch(parent, kinds, axis, prot, ptra, mass, lever, inertia, q, qd, qd
         Ng = np.empty((n, 3))
         G[0, 0], G[0, 1], G[0, 2] = -gravity[0], -gravity[1], -gravity[2]
         for t in range(b * BLOCK, min(T, (b + 1) * BLOCK)):
+            for j in range(n):  # cos, sin of each revolute joint; the rotations the kernels need
+                if kinds[j] == PRISMATIC:
+                    C[j, 0], C[j, 1] = 1.0, 0.0
+                else:
+                    c = np.cos(q[t, j])
+                    s = np.sin(q[t, j])
+                    C[j, 0], C[j, 1] = c, s
+                    if with_inertia or kinds[j] == GENERIC:
+                        axis_rotation_cs(axis[j], c, s, Qm[j])
+            if with_inertia:
+                crba_sample(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrelated, q[t], Qm, H[t], R, Pw,
+                            Sv, Sw, M, Hm, Ib, A, 0.0, no_lever, no_inertia, False)
+                for j in range(n):
+                    H[t, j, j] += reflected[j]
             for j in range(n):
                 p = parent[j] + 1
                 w = j + 1
                 kind = kinds[j]
                 u0, u1, u2 = axis[j, 0], axis[j, 1], axis[j, 2]
-                c = 1.0
-                s = 0.0
+                c, s = C[j, 0], C[j, 1]
                 P[j, 0], P[j, 1], P[j, 2] = ptra[j, 0], ptra[j, 1], ptra[j, 2]
                 if kind == PRISMATIC:
                     for r in range(3):
                         P[j, r] += (prot[j, r, 0] * u0 + prot[j, r, 1] * u1 + prot[j, r, 2] * u2) * q[t, j]
-                else:
-                    c = np.cos(q[t, j])
-                    s = np.sin(q[t, j])
-                    if kind == GENERIC:
-                        axis_rotation(axis[j], q[t, j], Qm[j])
-                C[j, 0], C[j, 1] = c, s
                 o0, o1, o2 = W[p, 0], W[p, 1], W[p, 2]
                 r0, r1, r2 = P[j, 0], P[j, 1], P[j, 2]
                 # the parent's origin acceleration carried to this origin: a + alpha x r + omega x (omega x r)
@@ -268,4 +296,31 @@ def bias_terms(chain: Chain, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, H: 
                 np.ascontiguousarray(qdd, dtype=np.float64), H, np.asarray(gravity, dtype=np.float64),
                 np.zeros(6) if wrench is None else np.asarray(wrench, dtype=np.float64), path,
                 np.asarray(wrench_point, dtype=np.float64),
-                out["diagonal"], out["coupling"], out["coriolis"], out["gravity"], out["external"], out["total"])
+                out["diagonal"], out["coupling"], out["coriolis"], out["gravity"], out["external"], out["total"],
+                False, c.prismatic, np.zeros((0, 2), dtype=np.int64), np.zeros(c.n))
+
+
+def inertia_and_bias_terms(chain: Chain, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, *, reflected: np.ndarray,
+                           H: np.ndarray, gravity: np.ndarray, wrench: np.ndarray | None, wrench_joint: int,
+                           wrench_point: np.ndarray, out: dict[str, np.ndarray], kinds: np.ndarray | None = None,
+                           unrelated: np.ndarray | None = None) -> None:
+    """:func:`bias_terms` with H computed in the same compiled pass (fixed base), into ``H`` ``(k, n, n)``.
+
+    ``H`` is the batched CRBA's (:mod:`inertia_study.dynamics.backends.batched`) plus ``reflected``
+    ``(n,)`` (the rotors, link side) on its diagonal, as
+    :func:`~inertia_study.dynamics.inertia.inertia_function` gives it, and the torque parts are
+    :func:`bias_terms`' of that H: the same numbers as the two routes one after the other (the
+    same operations in the same order), with the kinematics' cosines and sines taken once.
+    ``unrelated``: :func:`~inertia_study.dynamics.backends.batched.unrelated_pairs` of the
+    chain, when the caller keeps them.
+    """
+    c = chain
+    path = chain_path(c, -1 if wrench is None else int(wrench_joint))
+    _rnea_batch(c.parent, joint_kinds(c) if kinds is None else kinds, c.axis, c.placement_rotation, c.placement_translation,
+                c.mass, c.lever, c.inertia, np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(qd, dtype=np.float64),
+                np.ascontiguousarray(qdd, dtype=np.float64), H, np.asarray(gravity, dtype=np.float64),
+                np.zeros(6) if wrench is None else np.asarray(wrench, dtype=np.float64), path,
+                np.asarray(wrench_point, dtype=np.float64),
+                out["diagonal"], out["coupling"], out["coriolis"], out["gravity"], out["external"], out["total"],
+                True, c.prismatic, unrelated_pairs(c.parent) if unrelated is None else unrelated,
+                np.asarray(reflected, dtype=np.float64))

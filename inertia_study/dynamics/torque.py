@@ -31,12 +31,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from inertia_study.dynamics.backends import DEFAULT_METHOD
+from inertia_study.dynamics.backends.batched import unrelated_pairs
 from inertia_study.dynamics.backends.chain import chain_from_model
 from inertia_study.dynamics.inertia import CHUNK_SIZE, iter_inertia
-from inertia_study.dynamics.rnea import bias_terms, joint_kinds
+from inertia_study.dynamics.rnea import bias_terms, inertia_and_bias_terms, joint_kinds
 from inertia_study.errors import InertiaStudyError, UnsupportedModel
 from inertia_study.model.frames import find_frame
 from inertia_study.model.robot import Robot
+from inertia_study.stages import stage
 from inertia_study.trajectory.trajectory import Trajectory
 
 PARTS = ("inertial_diagonal", "inertial_coupling", "coriolis", "gravity", "friction", "external")
@@ -167,6 +169,7 @@ class TorqueModel:
         self.friction = bool(drives.viscous.any() or drives.coulomb.any())
         self.lossless = bool(np.all(drives.efficiency == 1.0))
         self._buffers: dict[str, np.ndarray] = {}
+        self._unrelated: np.ndarray | None = None
 
     def _buffer(self, name: str, k: int) -> np.ndarray:
         array = self._buffers.get(name)
@@ -176,14 +179,33 @@ class TorqueModel:
 
     def compute(self, samples: slice, H: np.ndarray, trajectory: Trajectory) -> TorqueChunk:
         """The torques of ``samples`` of ``trajectory``, given their H ``(k, n, n)`` (link side, rotors included)."""
+        return self._compute(samples, H, trajectory, with_inertia=False)
+
+    def compute_with_inertia(self, samples: slice, H: np.ndarray, trajectory: Trajectory) -> TorqueChunk:
+        """:meth:`compute`, H computed in the same compiled pass into ``H`` ``(k, n, n)``.
+
+        H is the batched CRBA's with the rotors (what :func:`~inertia_study.dynamics.inertia.iter_inertia`
+        gives with ``crba-batched``, the same numbers), and the torques are those of that H:
+        the kinematics' cosines and sines are taken once for both (:func:`~inertia_study.dynamics.rnea.inertia_and_bias_terms`).
+        """
+        return self._compute(samples, H, trajectory, with_inertia=True)
+
+    def _compute(self, samples: slice, H: np.ndarray, trajectory: Trajectory, *, with_inertia: bool) -> TorqueChunk:
         q, qd, qdd = trajectory.q[samples], trajectory.qd[samples], trajectory.qdd[samples]
         k = len(q)
         parts = {name: self._buffer(name, k) for name in PARTS}
         link = self._buffer("link", k)
         kernel_out = {kernel: parts[name] for name, kernel in _KERNEL_PARTS.items()}
-        bias_terms(self.chain, q, qd, qdd, np.ascontiguousarray(H), gravity=self.gravity, wrench=self.loads.wrench,
-                   wrench_joint=self.wrench_joint, wrench_point=self.wrench_point, out={**kernel_out, "total": link},
-                   kinds=self.kinds)
+        loads = {"gravity": self.gravity, "wrench": self.loads.wrench, "wrench_joint": self.wrench_joint,
+                 "wrench_point": self.wrench_point, "out": {**kernel_out, "total": link}, "kinds": self.kinds}
+        if with_inertia:
+            if self._unrelated is None:
+                self._unrelated = unrelated_pairs(self.chain.parent)
+            with stage("H"):
+                inertia_and_bias_terms(self.chain, q, qd, qdd, reflected=self.robot.drives.reflected_inertia, H=H,
+                                       unrelated=self._unrelated, **loads)
+        else:
+            bias_terms(self.chain, q, qd, qdd, np.ascontiguousarray(H), **loads)
         drives = self.robot.drives
         friction = parts["friction"]
         if self.friction:
@@ -193,12 +215,12 @@ class TorqueModel:
             friction.fill(0.0)
         motor = self._buffer("motor", k)
         if self.lossless:
-            np.copyto(motor, drives.motor_torque(link))
+            drives.motor_torque(link, out=motor)
         else:  # the rotors and the motor friction act before the gearbox
             motor_side = drives.reflected_inertia * qdd + friction
             np.copyto(motor, drives.motor_side_torque(link - motor_side, motor_side, qd))
         speed = self._buffer("motor_speed", k)
-        np.copyto(speed, drives.motor_speed(qd))
+        drives.motor_speed(qd, out=speed)
         return TorqueChunk(parts=parts, link=link, motor=motor, motor_speed=speed)
 
 

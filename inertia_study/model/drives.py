@@ -188,9 +188,9 @@ class Drives:
             return H
         return H * self.scale(frame)
 
-    def motor_torque(self, tau: np.ndarray) -> np.ndarray:
-        """Motor torque [N m] delivering the link-side torque ``tau`` ``(..., n)``: ``tau / r``."""
-        return tau / self.gear_ratio
+    def motor_torque(self, tau: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray:
+        """Motor torque [N m] delivering the link-side torque ``tau`` ``(..., n)``: ``tau / r`` (into ``out`` when given)."""
+        return np.divide(tau, self.gear_ratio, out=out)
 
     def link_torque(self, tau_motor: np.ndarray) -> np.ndarray:
         """Link-side torque ``(..., n)`` of the motor torque ``tau_motor`` [N m]: ``r tau_m``."""
@@ -235,9 +235,9 @@ class Drives:
             motor_side += self.coulomb * np.sign(self.gear_ratio) * np.tanh(qd / coulomb_speed)
         return self.link_torque(motor_side)
 
-    def motor_speed(self, qd: np.ndarray) -> np.ndarray:
-        """Motor speed [rad/s] of the joint speed ``qd`` ``(..., n)``: ``r qd``."""
-        return qd * self.gear_ratio
+    def motor_speed(self, qd: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray:
+        """Motor speed [rad/s] of the joint speed ``qd`` ``(..., n)``: ``r qd`` (into ``out`` when given)."""
+        return np.multiply(qd, self.gear_ratio, out=out)
 
     def joint_speed(self, motor_speed: np.ndarray) -> np.ndarray:
         """Joint speed ``(..., n)`` [rad/s or m/s] of the motor speed [rad/s]: ``w_m / r``."""

@@ -44,7 +44,7 @@ from inertia_study.analysis.coupling.simplify import (
     masked_model,
     recommend,
 )
-from inertia_study.analysis.statistics import ChunkSink, ElementAccumulator, ElementStats
+from inertia_study.analysis.statistics import ChunkSink, ElementAccumulator, ElementStats, inertia_chunks
 from inertia_study.analysis.torques import TorqueSink, TorqueStats
 from inertia_study.dynamics.backends import DEFAULT_METHOD
 from inertia_study.dynamics.inertia import CHUNK_SIZE, iter_inertia
@@ -191,8 +191,7 @@ def first_pass(robot: Robot, trajectory: Trajectory, samples: slice | None = Non
                chunk_size: int = CHUNK_SIZE, sinks: Sequence[ChunkSink] = ()) -> FirstPass:
     """Pass 1 over ``samples`` (default: all) of ``trajectory``; each chunk also goes to ``sinks``."""
     done = FirstPass(ElementAccumulator(robot.n), CouplingAccumulator(trajectory.qdd))
-    for chunk, H in iter_range(robot, trajectory, samples or slice(0, trajectory.samples), method=method,
-                               chunk_size=chunk_size):
+    for chunk, H in inertia_chunks(robot, trajectory, sinks, samples=samples, method=method, chunk_size=chunk_size):
         done.elements.add(chunk, H)
         done.coupling.add(chunk, H)
         for sink in sinks:

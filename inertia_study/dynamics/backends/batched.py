@@ -34,8 +34,12 @@ BLOCK = 256  # samples per parallel task; scratch arrays are allocated once per 
 @njit(cache=True, fastmath=False, inline="always")
 def axis_rotation(u, angle, out):
     """Rodrigues: ``out`` = R = E + s [u]x + (1 - c) [u]x^2, the turn by ``angle`` about the unit ``u`` (compiled)."""
-    c = np.cos(angle)
-    s = np.sin(angle)
+    axis_rotation_cs(u, np.cos(angle), np.sin(angle), out)
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def axis_rotation_cs(u, c, s, out):
+    """:func:`axis_rotation` given the angle's cosine ``c`` and sine ``s`` (a kernel that needs them too takes them once)."""
     k = 1.0 - c
     x, y, z = u[0], u[1], u[2]
     out[0, 0] = c + k * x * x
@@ -54,7 +58,6 @@ def _crba_batch(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrel
                 base_mass, base_lever, base_inertia, floating):
     n = parent.shape[0]
     T = q.shape[0]
-    o = 6 if floating else 0  # the base axes come first
     blocks = (T + BLOCK - 1) // BLOCK
     for b in prange(blocks):
         R = np.zeros((n + 1, 3, 3))  # world pose of joint j at j + 1; index 0 is the base
@@ -68,107 +71,124 @@ def _crba_batch(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrel
         Hm = np.empty((n, 3))
         Ib = np.empty((n, 3, 3))
         A = np.empty((3, 3))
-        Q = np.empty((3, 3))
+        Qr = np.empty((n, 3, 3))
         for t in range(b * BLOCK, min(T, (b + 1) * BLOCK)):
             for j in range(n):
-                p = parent[j] + 1
-                w = j + 1
-                # A = R_parent @ placement rotation; P_j = P_parent + R_parent @ placement translation
-                for r in range(3):
-                    for c in range(3):
-                        acc = 0.0
-                        for k in range(3):
-                            acc += R[p, r, k] * prot[j, k, c]
-                        A[r, c] = acc
-                    acc = P[p, r]
-                    for k in range(3):
-                        acc += R[p, r, k] * ptra[j, k]
-                    P[w, r] = acc
-                uw0 = A[0, 0] * axis[j, 0] + A[0, 1] * axis[j, 1] + A[0, 2] * axis[j, 2]
-                uw1 = A[1, 0] * axis[j, 0] + A[1, 1] * axis[j, 1] + A[1, 2] * axis[j, 2]
-                uw2 = A[2, 0] * axis[j, 0] + A[2, 1] * axis[j, 1] + A[2, 2] * axis[j, 2]
-                if prismatic[j]:
-                    for r in range(3):
-                        for c in range(3):
-                            R[w, r, c] = A[r, c]
-                    P[w, 0] += uw0 * q[t, j]
-                    P[w, 1] += uw1 * q[t, j]
-                    P[w, 2] += uw2 * q[t, j]
-                    Sw[j, 0] = 0.0
-                    Sw[j, 1] = 0.0
-                    Sw[j, 2] = 0.0
-                    Sv[j, 0] = uw0
-                    Sv[j, 1] = uw1
-                    Sv[j, 2] = uw2
-                else:
-                    axis_rotation(axis[j], q[t, j], Q)
-                    for r in range(3):
-                        for c in range(3):
-                            R[w, r, c] = A[r, 0] * Q[0, c] + A[r, 1] * Q[1, c] + A[r, 2] * Q[2, c]
-                    Sw[j, 0] = uw0
-                    Sw[j, 1] = uw1
-                    Sw[j, 2] = uw2
-                    # velocity of the world origin: w x (0 - P_j) = P_j x w
-                    Sv[j, 0] = P[w, 1] * uw2 - P[w, 2] * uw1
-                    Sv[j, 1] = P[w, 2] * uw0 - P[w, 0] * uw2
-                    Sv[j, 2] = P[w, 0] * uw1 - P[w, 1] * uw0
-                # the body's spatial inertia about the world origin
-                m = mass[j]
-                cw0 = P[w, 0] + R[w, 0, 0] * lever[j, 0] + R[w, 0, 1] * lever[j, 1] + R[w, 0, 2] * lever[j, 2]
-                cw1 = P[w, 1] + R[w, 1, 0] * lever[j, 0] + R[w, 1, 1] * lever[j, 1] + R[w, 1, 2] * lever[j, 2]
-                cw2 = P[w, 2] + R[w, 2, 0] * lever[j, 0] + R[w, 2, 1] * lever[j, 1] + R[w, 2, 2] * lever[j, 2]
-                M[j] = m
-                Hm[j, 0] = m * cw0
-                Hm[j, 1] = m * cw1
-                Hm[j, 2] = m * cw2
-                for r in range(3):  # A = R I
-                    for c in range(3):
-                        A[r, c] = R[w, r, 0] * inertia[j, 0, c] + R[w, r, 1] * inertia[j, 1, c] + R[w, r, 2] * inertia[j, 2, c]
-                c2 = cw0 * cw0 + cw1 * cw1 + cw2 * cw2
-                for r in range(3):  # Ib = A R^T + m (|c|^2 E - c c^T)
-                    cr = cw0 if r == 0 else (cw1 if r == 1 else cw2)
-                    for c in range(3):
-                        cc = cw0 if c == 0 else (cw1 if c == 1 else cw2)
-                        val = A[r, 0] * R[w, c, 0] + A[r, 1] * R[w, c, 1] + A[r, 2] * R[w, c, 2]
-                        val -= m * cr * cc
-                        if r == c:
-                            val += m * c2
-                        Ib[j, r, c] = val
-            for j in range(n - 1, -1, -1):  # composite inertias, leaves to root
-                p = parent[j]
-                if p >= 0:
-                    M[p] += M[j]
-                    for r in range(3):
-                        Hm[p, r] += Hm[j, r]
-                        for c in range(3):
-                            Ib[p, r, c] += Ib[j, r, c]
-            if floating:  # A11: the base body and every composite on it, about the base origin
-                _floating_block(parent, M, Hm, Ib, base_mass, base_lever, base_inertia, out[t])
-            for j in range(n):
-                v0, v1, v2 = Sv[j, 0], Sv[j, 1], Sv[j, 2]
-                w0, w1, w2 = Sw[j, 0], Sw[j, 1], Sw[j, 2]
-                h0, h1, h2 = Hm[j, 0], Hm[j, 1], Hm[j, 2]
-                L0 = M[j] * v0 + w1 * h2 - w2 * h1
-                L1 = M[j] * v1 + w2 * h0 - w0 * h2
-                L2 = M[j] * v2 + w0 * h1 - w1 * h0
-                K0 = h1 * v2 - h2 * v1 + Ib[j, 0, 0] * w0 + Ib[j, 0, 1] * w1 + Ib[j, 0, 2] * w2
-                K1 = h2 * v0 - h0 * v2 + Ib[j, 1, 0] * w0 + Ib[j, 1, 1] * w1 + Ib[j, 1, 2] * w2
-                K2 = h0 * v1 - h1 * v0 + Ib[j, 2, 0] * w0 + Ib[j, 2, 1] * w1 + Ib[j, 2, 2] * w2
-                i = j
-                while i >= 0:
-                    val = (Sv[i, 0] * L0 + Sv[i, 1] * L1 + Sv[i, 2] * L2
-                           + Sw[i, 0] * K0 + Sw[i, 1] * K1 + Sw[i, 2] * K2)
-                    out[t, o + i, o + j] = val
-                    out[t, o + j, o + i] = val
-                    i = parent[i]
-                if floating:  # A12 column j: the wrench F_j in the base frame
-                    out[t, 0, o + j], out[t, 1, o + j], out[t, 2, o + j] = L0, L1, L2
-                    out[t, 3, o + j], out[t, 4, o + j], out[t, 5, o + j] = K0, K1, K2
-                    for r in range(6):
-                        out[t, o + j, r] = out[t, r, o + j]
-            for k in range(unrelated.shape[0]):  # joints on different branches
-                out[t, o + unrelated[k, 0], o + unrelated[k, 1]] = 0.0
-                out[t, o + unrelated[k, 1], o + unrelated[k, 0]] = 0.0
+                if not prismatic[j]:
+                    axis_rotation(axis[j], q[t, j], Qr[j])
+            crba_sample(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrelated, q[t], Qr, out[t], R, P, Sv,
+                        Sw, M, Hm, Ib, A, base_mass, base_lever, base_inertia, floating)
+
+
+@njit(cache=True, inline="always")
+def crba_sample(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrelated, q, Qr, out, R, P, Sv, Sw, M, Hm,
+                Ib, A, base_mass, base_lever, base_inertia, floating):
+    """H_rigid of one sample into ``out`` ``(size, size)`` at joint coordinates ``q`` ``(n,)``.
+
+    ``Qr[j]`` is the rotation of each revolute joint j (:func:`axis_rotation`, filled by the
+    caller); the rest is scratch. The body of :func:`_crba_batch`, shared with the kernel that computes H and the joint torques in one
+    pass (:mod:`inertia_study.dynamics.rnea`).
+    """
+    n = parent.shape[0]
+    o = 6 if floating else 0  # the base axes come first
+    for j in range(n):
+        p = parent[j] + 1
+        w = j + 1
+        # A = R_parent @ placement rotation; P_j = P_parent + R_parent @ placement translation
+        for r in range(3):
+            for c in range(3):
+                acc = 0.0
+                for k in range(3):
+                    acc += R[p, r, k] * prot[j, k, c]
+                A[r, c] = acc
+            acc = P[p, r]
+            for k in range(3):
+                acc += R[p, r, k] * ptra[j, k]
+            P[w, r] = acc
+        uw0 = A[0, 0] * axis[j, 0] + A[0, 1] * axis[j, 1] + A[0, 2] * axis[j, 2]
+        uw1 = A[1, 0] * axis[j, 0] + A[1, 1] * axis[j, 1] + A[1, 2] * axis[j, 2]
+        uw2 = A[2, 0] * axis[j, 0] + A[2, 1] * axis[j, 1] + A[2, 2] * axis[j, 2]
+        if prismatic[j]:
+            for r in range(3):
+                for c in range(3):
+                    R[w, r, c] = A[r, c]
+            P[w, 0] += uw0 * q[j]
+            P[w, 1] += uw1 * q[j]
+            P[w, 2] += uw2 * q[j]
+            Sw[j, 0] = 0.0
+            Sw[j, 1] = 0.0
+            Sw[j, 2] = 0.0
+            Sv[j, 0] = uw0
+            Sv[j, 1] = uw1
+            Sv[j, 2] = uw2
+        else:
+            for r in range(3):
+                for c in range(3):
+                    R[w, r, c] = A[r, 0] * Qr[j, 0, c] + A[r, 1] * Qr[j, 1, c] + A[r, 2] * Qr[j, 2, c]
+            Sw[j, 0] = uw0
+            Sw[j, 1] = uw1
+            Sw[j, 2] = uw2
+            # velocity of the world origin: w x (0 - P_j) = P_j x w
+            Sv[j, 0] = P[w, 1] * uw2 - P[w, 2] * uw1
+            Sv[j, 1] = P[w, 2] * uw0 - P[w, 0] * uw2
+            Sv[j, 2] = P[w, 0] * uw1 - P[w, 1] * uw0
+        # the body's spatial inertia about the world origin
+        m = mass[j]
+        cw0 = P[w, 0] + R[w, 0, 0] * lever[j, 0] + R[w, 0, 1] * lever[j, 1] + R[w, 0, 2] * lever[j, 2]
+        cw1 = P[w, 1] + R[w, 1, 0] * lever[j, 0] + R[w, 1, 1] * lever[j, 1] + R[w, 1, 2] * lever[j, 2]
+        cw2 = P[w, 2] + R[w, 2, 0] * lever[j, 0] + R[w, 2, 1] * lever[j, 1] + R[w, 2, 2] * lever[j, 2]
+        M[j] = m
+        Hm[j, 0] = m * cw0
+        Hm[j, 1] = m * cw1
+        Hm[j, 2] = m * cw2
+        for r in range(3):  # A = R I
+            for c in range(3):
+                A[r, c] = R[w, r, 0] * inertia[j, 0, c] + R[w, r, 1] * inertia[j, 1, c] + R[w, r, 2] * inertia[j, 2, c]
+        c2 = cw0 * cw0 + cw1 * cw1 + cw2 * cw2
+        for r in range(3):  # Ib = A R^T + m (|c|^2 E - c c^T)
+            cr = cw0 if r == 0 else (cw1 if r == 1 else cw2)
+            for c in range(3):
+                cc = cw0 if c == 0 else (cw1 if c == 1 else cw2)
+                val = A[r, 0] * R[w, c, 0] + A[r, 1] * R[w, c, 1] + A[r, 2] * R[w, c, 2]
+                val -= m * cr * cc
+                if r == c:
+                    val += m * c2
+                Ib[j, r, c] = val
+    for j in range(n - 1, -1, -1):  # composite inertias, leaves to root
+        p = parent[j]
+        if p >= 0:
+            M[p] += M[j]
+            for r in range(3):
+                Hm[p, r] += Hm[j, r]
+                for c in range(3):
+                    Ib[p, r, c] += Ib[j, r, c]
+    if floating:  # A11: the base body and every composite on it, about the base origin
+        _floating_block(parent, M, Hm, Ib, base_mass, base_lever, base_inertia, out)
+    for j in range(n):
+        v0, v1, v2 = Sv[j, 0], Sv[j, 1], Sv[j, 2]
+        w0, w1, w2 = Sw[j, 0], Sw[j, 1], Sw[j, 2]
+        h0, h1, h2 = Hm[j, 0], Hm[j, 1], Hm[j, 2]
+        L0 = M[j] * v0 + w1 * h2 - w2 * h1
+        L1 = M[j] * v1 + w2 * h0 - w0 * h2
+        L2 = M[j] * v2 + w0 * h1 - w1 * h0
+        K0 = h1 * v2 - h2 * v1 + Ib[j, 0, 0] * w0 + Ib[j, 0, 1] * w1 + Ib[j, 0, 2] * w2
+        K1 = h2 * v0 - h0 * v2 + Ib[j, 1, 0] * w0 + Ib[j, 1, 1] * w1 + Ib[j, 1, 2] * w2
+        K2 = h0 * v1 - h1 * v0 + Ib[j, 2, 0] * w0 + Ib[j, 2, 1] * w1 + Ib[j, 2, 2] * w2
+        i = j
+        while i >= 0:
+            val = (Sv[i, 0] * L0 + Sv[i, 1] * L1 + Sv[i, 2] * L2
+                   + Sw[i, 0] * K0 + Sw[i, 1] * K1 + Sw[i, 2] * K2)
+            out[o + i, o + j] = val
+            out[o + j, o + i] = val
+            i = parent[i]
+        if floating:  # A12 column j: the wrench F_j in the base frame
+            out[0, o + j], out[1, o + j], out[2, o + j] = L0, L1, L2
+            out[3, o + j], out[4, o + j], out[5, o + j] = K0, K1, K2
+            for r in range(6):
+                out[o + j, r] = out[r, o + j]
+    for k in range(unrelated.shape[0]):  # joints on different branches
+        out[o + unrelated[k, 0], o + unrelated[k, 1]] = 0.0
+        out[o + unrelated[k, 1], o + unrelated[k, 0]] = 0.0
 
 
 @njit(cache=True)
