@@ -23,26 +23,34 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
-def _fold(t, values, columns, pairs, roots, t0, bucket, state_bucket, state_first, state_last, lo, hi, lo_at, hi_at,
-          count, row, root, out_t, out_v):
+def _fold(t, values, columns, pairs, roots, series, t0, bucket, state_bucket, state_first, state_last, lo, hi, lo_at,
+          hi_at, count, row, root, out_t, out_v):
     """Fold a chunk into the open bucket; write the points of closed buckets; return how many.
 
-    The series are ``values[:, columns]``, or with ``pairs`` ``(m, 3)`` (element ij of a
-    flattened matrix, and i, j) the couplings ``v_ij / (sqrt(v_ii) * sqrt(v_jj))``, the square
-    roots of the diagonal elements ``roots`` taken once per sample, as
-    :func:`inertia_study.analysis.elements.coupling` does (the same numbers).
+    Each sample's row of series is ``values[:, columns]``, then with ``pairs`` ``(m, 3)``
+    (element ij of a flattened matrix, and i, j) the couplings ``v_ij / (sqrt(v_ii) * sqrt(v_jj))``,
+    the square roots of the diagonal elements ``roots`` taken once per sample, as
+    :func:`inertia_study.analysis.elements.coupling` does (the same numbers), then the columns
+    of every array of the tuple ``series``, one after the other: many series, one pass.
     """
     m = lo.shape[0]
+    mc = columns.shape[0]
+    mp = pairs.shape[0]
     points = 0
     for s in range(t.shape[0]):
-        if pairs.shape[0]:
+        for j in range(mc):
+            row[j] = values[s, columns[j]]
+        if mp:
             for d in range(roots.shape[0]):
                 root[d] = np.sqrt(values[s, roots[d]])
-            for j in range(m):
-                row[j] = values[s, pairs[j, 0]] / (root[pairs[j, 1]] * root[pairs[j, 2]])
-        else:
-            for j in range(m):
-                row[j] = values[s, columns[j]]
+            for j in range(mp):
+                row[mc + j] = values[s, pairs[j, 0]] / (root[pairs[j, 1]] * root[pairs[j, 2]])
+        at = mc + mp
+        for k in range(len(series)):
+            block = series[k]
+            for j in range(block.shape[1]):
+                row[at + j] = block[s, j]
+            at += block.shape[1]
         b = np.floor((t[s] - t0) / bucket)
         if count[0] > 0 and b != state_bucket[0]:
             points = _emit(state_first[0], state_last[0], lo, hi, lo_at, hi_at, count[0], out_t, out_v, points)
@@ -56,14 +64,15 @@ def _fold(t, values, columns, pairs, roots, t0, bucket, state_bucket, state_firs
                 lo_at[j] = 0
                 hi_at[j] = 0
         else:
+            c = count[0]
             for j in range(m):
                 v = row[j]
                 if v < lo[j]:
                     lo[j] = v
-                    lo_at[j] = count[0]
+                    lo_at[j] = c
                 if v > hi[j]:
                     hi[j] = v
-                    hi_at[j] = count[0]
+                    hi_at[j] = c
         state_last[0] = t[s]
         count[0] += 1
     return points
@@ -111,21 +120,30 @@ class Envelope:
         m: number of series.
         bucket: bucket width [s].
         t0: start of the first bucket [s] (the trajectory's first time).
-        columns: the columns of the values that are the series (default: the first ``m``).
-        pairs: instead, ``(m, 3)`` indices ``(ij, i, j)``: the series are the couplings
-            ``h_ij / (sqrt(h_ii) sqrt(h_jj))`` of flattened symmetric matrices, column ``ij``,
-            diagonal columns ``roots[i]`` and ``roots[j]``.
+        columns: the columns of the values that are series (default: the first ``m``; none
+            when only ``pairs`` are given).
+        pairs: ``(p, 3)`` indices ``(ij, i, j)``: series that are the couplings
+            ``h_ij / (sqrt(h_ii) sqrt(h_jj))`` of the values as flattened symmetric matrices,
+            column ``ij``, diagonal columns ``roots[i]`` and ``roots[j]``; after the ``columns``.
         roots: the diagonal columns of those matrices.
+        series: the column count of each further array given to :meth:`add` (its ``series``),
+            whose columns follow, in order: many blocks of series in one pass, on one time axis.
 
     """
 
     def __init__(self, m: int, bucket: float, t0: float, *, columns: np.ndarray | None = None,
-                 pairs: np.ndarray | None = None, roots: np.ndarray | None = None) -> None:
+                 pairs: np.ndarray | None = None, roots: np.ndarray | None = None, series: tuple[int, ...] = ()) -> None:
         self.m = m
         self._roots = np.zeros(0, dtype=np.int64) if roots is None else np.asarray(roots, dtype=np.int64)
         self._root = np.zeros(len(self._roots))
-        self._columns = np.arange(m, dtype=np.int64) if columns is None else np.asarray(columns, dtype=np.int64)
         self._pairs = np.zeros((0, 3), dtype=np.int64) if pairs is None else np.asarray(pairs, dtype=np.int64)
+        if columns is None:
+            columns = np.arange(0 if pairs is not None else m - sum(series))
+        self._columns = np.asarray(columns, dtype=np.int64)
+        self._series = tuple(series)
+        if len(self._columns) + len(self._pairs) + sum(self._series) != m:
+            raise ValueError(f"{m} series expected, the columns, pairs and series give "
+                             f"{len(self._columns) + len(self._pairs) + sum(self._series)}")
         self._row = np.zeros(m)
         self.bucket = float(bucket)
         self.t0 = float(t0)
@@ -138,18 +156,23 @@ class Envelope:
         self._hi_at = np.zeros(m, dtype=np.int64)
         self._count = np.zeros(1, dtype=np.int64)
 
-    def add(self, t: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Fold in samples at times ``t`` ``(k,)`` [s] with ``values`` ``(k, m)``; the points of closed buckets.
+    def add(self, t: np.ndarray, values: np.ndarray, series: tuple[np.ndarray, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
+        """Fold in samples at times ``t`` ``(k,)`` [s] with ``values`` ``(k, *)``; the points of closed buckets.
+
+        ``series``: the further arrays ``(k, m_i)`` the envelope was built for (its ``series``).
 
         Returns:
             ``(times (p,), values (p, m))``, in time order.
 
         """
         k = len(t)
+        if tuple(block.shape[1] for block in series) != self._series:
+            raise ValueError(f"series of {self._series} columns expected, found {[block.shape for block in series]}")
+        blocks = tuple(np.ascontiguousarray(block, dtype=np.float64) for block in series) or (np.zeros((k, 0)),)
         out_t = np.empty(k + 2)
         out_v = np.empty((k + 2, self.m))
         points = _fold(np.ascontiguousarray(t, dtype=np.float64), np.ascontiguousarray(values, dtype=np.float64),
-                       self._columns, self._pairs, self._roots, self.t0, self.bucket, self._bucket, self._first,
+                       self._columns, self._pairs, self._roots, blocks, self.t0, self.bucket, self._bucket, self._first,
                        self._last, self._lo, self._hi, self._lo_at, self._hi_at, self._count, self._row, self._root,
                        out_t, out_v)
         return out_t[:points], out_v[:points]

@@ -170,6 +170,9 @@ class TorqueModel:
         self.lossless = bool(np.all(drives.efficiency == 1.0))
         self._buffers: dict[str, np.ndarray] = {}
         self._unrelated: np.ndarray | None = None
+        from inertia_study.dynamics.backends.threads import configure_threads
+
+        configure_threads()  # the kernels' thread count, as make_backend sets it (the one-pass kernel needs no backend)
 
     def _buffer(self, name: str, k: int) -> np.ndarray:
         array = self._buffers.get(name)

@@ -99,9 +99,10 @@ class RecordedSeries:
     """The display envelopes of a study, chunk by chunk, shared by the MCAP and rerun writers.
 
     Call :meth:`points` with each study chunk (in order; a second call for the same chunk
-    returns the same points), then :meth:`finish` once for the last open bucket. Each block
-    of series (H, the couplings, q, qd, qdd, the torques) has its own envelope on the same
-    buckets, so no chunk is copied into one wide array first. With ``torques``,
+    returns the same points), then :meth:`finish` once for the last open bucket. Every series
+    (H, the couplings, q, qd, qdd, the torques) is in one envelope, folded in one compiled pass
+    per chunk straight from the chunk's arrays (none is copied into a wide array first); the
+    points' blocks are column views of its output. With ``torques``,
     :meth:`add_torques` must be given each chunk's torques before :meth:`points`.
     """
 
@@ -118,12 +119,13 @@ class RecordedSeries:
         self._position = np.array([[where[min(i, j), max(i, j)] for j in range(n)] for i in range(n)])
         i, j = coupling_pairs(n)
         pairs = np.column_stack([i * n + j, i, j])
-        self._envelopes = [Envelope(len(rows), bucket, t0, columns=self._unique),
-                           Envelope(len(pairs), bucket, t0, pairs=pairs, roots=np.arange(n) * (n + 1)),
-                           *(Envelope(n, bucket, t0) for _ in range(3))]
         self.torques = torques
-        if torques:  # one envelope per series: the chunk's arrays are used as they are, not copied side by side
-            self._envelopes += [Envelope(n, bucket, t0) for _ in TORQUE_SERIES]
+        # one envelope, one pass per chunk over every series: the link frame's unique elements and the
+        # couplings from H, then q, qd, qdd and the torque series (the chunk's arrays as they are, not copied)
+        blocks = (n,) * (3 + (len(TORQUE_SERIES) if torques else 0))
+        self._widths = (len(rows), len(pairs), *blocks)
+        self._envelope = Envelope(sum(self._widths), bucket, t0, columns=self._unique, pairs=pairs,
+                                  roots=np.arange(n) * (n + 1), series=blocks)
         self._power: np.ndarray | None = None
         self._torques: tuple[int, dict[str, np.ndarray]] | None = None  # the chunk's start and its series
         self._operating: tuple[int, np.ndarray] | None = None  # the chunk's start and its operating samples
@@ -181,12 +183,11 @@ class RecordedSeries:
         traj = self.trajectory
         t = traj.t[samples]
         with stage("envelopes"):
-            flat = H.reshape(len(H), -1)
-            blocks = [flat, flat, traj.q[samples], traj.qd[samples], traj.qdd[samples]]
+            blocks = [traj.q[samples], traj.qd[samples], traj.qdd[samples]]
             if self.torques:
                 series = self._torque_series(samples)
                 blocks += [series[name] for name in TORQUE_SERIES]
-            found = [envelope.add(t, block) for envelope, block in zip(self._envelopes, blocks, strict=True)]
+            found = self._envelope.add(t, H.reshape(len(H), -1), tuple(blocks))
         points = self._points(found)
         self._last = (samples.start, points)
         return points
@@ -194,15 +195,16 @@ class RecordedSeries:
     def finish(self) -> DisplayPoints:
         """The points of the last bucket (computed once)."""
         if self.finished is None:
-            self.finished = self._points([envelope.finish() for envelope in self._envelopes])
+            self.finished = self._points(self._envelope.finish())
         return self.finished
 
-    def _points(self, found: list[tuple[np.ndarray, np.ndarray]]) -> DisplayPoints:
-        """The points from each envelope's ``(times, values)``, the torque series side by side."""
-        values = [v for _, v in found]
-        torques = np.concatenate(values[5:], axis=1) if self.torques else None
-        link, coupling, q, qd, qdd = values[:5]
-        return DisplayPoints(found[0][0], link, coupling, q, qd, qdd, torques=torques)
+    def _points(self, found: tuple[np.ndarray, np.ndarray]) -> DisplayPoints:
+        """The points from the envelope's ``(times, values)``: each block its columns (views), the torque series side by side."""
+        t, values = found
+        edges = np.cumsum((0, *self._widths))
+        link, coupling, q, qd, qdd = (values[:, a:b] for a, b in zip(edges[:5], edges[1:6], strict=True))
+        torques = values[:, edges[5]:] if self.torques else None
+        return DisplayPoints(t, link, coupling, q, qd, qdd, torques=torques)
 
     def frame(self, points: DisplayPoints, frame: str, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """Elements ``(rows, cols)`` of ``frame`` at the points ``(p, len(rows))``: link elements times the scale."""
