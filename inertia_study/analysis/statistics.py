@@ -88,12 +88,17 @@ def update_extreme(best: np.ndarray, where: np.ndarray, values: np.ndarray, star
 
 
 @njit(cache=True, nogil=True)
-def _accumulate(H, start, shift, lo, hi, peak, peak_at, total, squares):
-    """Fold a chunk ``(k, n, n)`` into the running min, max, max |h| (first index of a tie) and shifted sums."""
+def _accumulate(H, start, shift, lo, hi, peak, peak_at, total, squares, symmetric):
+    """Fold a chunk ``(k, n, n)`` into the running min, max, max |h| (first index of a tie) and shifted sums.
+
+    With ``symmetric`` (every matrix equal to its transpose, bit for bit) only the upper
+    triangle is folded and then copied to the lower one: the same numbers, 21 elements of 36
+    for six axes.
+    """
     k, n, m = H.shape
     for t in range(k):
         for i in range(n):
-            for j in range(m):
+            for j in range(i if symmetric else 0, m):
                 v = H[t, i, j]
                 if v < lo[i, j]:
                     lo[i, j] = v
@@ -106,6 +111,15 @@ def _accumulate(H, start, shift, lo, hi, peak, peak_at, total, squares):
                 d = v - shift[i, j]
                 total[i, j] += d
                 squares[i, j] += d * d
+    if symmetric:
+        for i in range(n):
+            for j in range(i):
+                lo[i, j] = lo[j, i]
+                hi[i, j] = hi[j, i]
+                peak[i, j] = peak[j, i]
+                peak_at[i, j] = peak_at[j, i]
+                total[i, j] = total[j, i]
+                squares[i, j] = squares[j, i]
 
 
 class ElementAccumulator:
@@ -116,8 +130,9 @@ class ElementAccumulator:
     streams in (H, couplings, torque contributions).
     """
 
-    def __init__(self, n: int) -> None:
+    def __init__(self, n: int, *, symmetric: bool = False) -> None:
         self.count = 0
+        self.symmetric = symmetric  # every matrix added equals its transpose bit for bit: fold the upper triangle
         self.min = np.full((n, n), np.inf)
         self.max = np.full((n, n), -np.inf)
         self.max_abs = np.full((n, n), -1.0)
@@ -135,7 +150,7 @@ class ElementAccumulator:
         if self.shift is None:
             self.shift = H[0].copy()  # shifting by a typical value keeps sumsq accurate
         _accumulate(np.ascontiguousarray(H, dtype=np.float64), samples.start, self.shift, self.min, self.max,
-                    self.max_abs, self.argmax_abs, self.sum, self.sumsq)
+                    self.max_abs, self.argmax_abs, self.sum, self.sumsq, self.symmetric)
         self.count += len(H)
 
     def merge(self, other: ElementAccumulator) -> None:
@@ -213,7 +228,8 @@ def study_inertia(
     Each sink is called with ``(samples, H)`` for every chunk, in order, so writers can
     stream the matrices to files while memory stays at one chunk.
     """
-    accumulator = ElementAccumulator(robot.n)
+    # the batched CRBA writes H_ij and H_ji from one number (a floating base's A11 is summed apart)
+    accumulator = ElementAccumulator(robot.n, symmetric=method == DEFAULT_METHOD and not robot.base_dofs)
     for samples, H in inertia_chunks(robot, trajectory, sinks, method=method, chunk_size=chunk_size):
         with stage("statistics"):
             accumulator.add(samples, H)

@@ -28,7 +28,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from inertia_study.dynamics.backends.batched import axis_rotation_cs, crba_sample, unrelated_pairs
+from inertia_study.dynamics.backends.batched import (
+    axis_rotation_cs,
+    chain_structure,
+    crba_sample,
+    sincos,
+    unrelated_pairs,
+)
 from inertia_study.dynamics.backends.chain import Chain
 
 BLOCK = 256  # samples per parallel task; scratch arrays are allocated once per block
@@ -77,7 +83,7 @@ def _to_parent(prot, Q, j, kind, c, s, x0, x1, x2):
 @njit(cache=True, parallel=True, nogil=True)
 def _rnea_batch(parent, kinds, axis, prot, ptra, mass, lever, inertia, q, qd, qdd, H, gravity,
                 wrench, path, wrench_point, diagonal, coupling, coriolis, gravity_out, external, total_out,
-                with_inertia, prismatic, unrelated, reflected):
+                with_inertia, prismatic, unrelated, reflected, perm, along):
     """The torque parts of every sample given its H; with ``with_inertia``, H is computed first, into ``H``.
 
     With ``with_inertia`` each sample's H is the batched CRBA's (:func:`~inertia_study.dynamics.backends.batched.crba_sample`,
@@ -119,14 +125,13 @@ def _rnea_batch(parent, kinds, axis, prot, ptra, mass, lever, inertia, q, qd, qd
                 if kinds[j] == PRISMATIC:
                     C[j, 0], C[j, 1] = 1.0, 0.0
                 else:
-                    c = np.cos(q[t, j])
-                    s = np.sin(q[t, j])
+                    s, c = sincos(q[t, j])
                     C[j, 0], C[j, 1] = c, s
                     if with_inertia or kinds[j] == GENERIC:
                         axis_rotation_cs(axis[j], c, s, Qm[j])
             if with_inertia:
                 crba_sample(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrelated, q[t], Qm, H[t], R, Pw,
-                            Sv, Sw, M, Hm, Ib, A, 0.0, no_lever, no_inertia, False)
+                            Sv, Sw, M, Hm, Ib, A, 0.0, no_lever, no_inertia, False, perm, along)
                 for j in range(n):
                     H[t, j, j] += reflected[j]
             for j in range(n):
@@ -297,13 +302,14 @@ def bias_terms(chain: Chain, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, H: 
                 np.zeros(6) if wrench is None else np.asarray(wrench, dtype=np.float64), path,
                 np.asarray(wrench_point, dtype=np.float64),
                 out["diagonal"], out["coupling"], out["coriolis"], out["gravity"], out["external"], out["total"],
-                False, c.prismatic, np.zeros((0, 2), dtype=np.int64), np.zeros(c.n))
+                False, c.prismatic, np.zeros((0, 2), dtype=np.int64), np.zeros(c.n), *chain_structure(c, general=True))
 
 
 def inertia_and_bias_terms(chain: Chain, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, *, reflected: np.ndarray,
                            H: np.ndarray, gravity: np.ndarray, wrench: np.ndarray | None, wrench_joint: int,
                            wrench_point: np.ndarray, out: dict[str, np.ndarray], kinds: np.ndarray | None = None,
-                           unrelated: np.ndarray | None = None) -> None:
+                           unrelated: np.ndarray | None = None,
+                           structure: tuple[np.ndarray, np.ndarray] | None = None) -> None:
     """:func:`bias_terms` with H computed in the same compiled pass (fixed base), into ``H`` ``(k, n, n)``.
 
     ``H`` is the batched CRBA's (:mod:`inertia_study.dynamics.backends.batched`) plus ``reflected``
@@ -311,8 +317,9 @@ def inertia_and_bias_terms(chain: Chain, q: np.ndarray, qd: np.ndarray, qdd: np.
     :func:`~inertia_study.dynamics.inertia.inertia_function` gives it, and the torque parts are
     :func:`bias_terms`' of that H: the same numbers as the two routes one after the other (the
     same operations in the same order), with the kinematics' cosines and sines taken once.
-    ``unrelated``: :func:`~inertia_study.dynamics.backends.batched.unrelated_pairs` of the
-    chain, when the caller keeps them.
+    ``unrelated``, ``structure``: :func:`~inertia_study.dynamics.backends.batched.unrelated_pairs`
+    and :func:`~inertia_study.dynamics.backends.batched.chain_structure` of the chain, when the
+    caller keeps them.
     """
     c = chain
     path = chain_path(c, -1 if wrench is None else int(wrench_joint))
@@ -323,4 +330,4 @@ def inertia_and_bias_terms(chain: Chain, q: np.ndarray, qd: np.ndarray, qdd: np.
                 np.asarray(wrench_point, dtype=np.float64),
                 out["diagonal"], out["coupling"], out["coriolis"], out["gravity"], out["external"], out["total"],
                 True, c.prismatic, unrelated_pairs(c.parent) if unrelated is None else unrelated,
-                np.asarray(reflected, dtype=np.float64))
+                np.asarray(reflected, dtype=np.float64), *(chain_structure(c) if structure is None else structure))

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from inertia_study.dynamics.backends import DEFAULT_METHOD
-from inertia_study.dynamics.backends.batched import unrelated_pairs
+from inertia_study.dynamics.backends.batched import chain_structure, unrelated_pairs
 from inertia_study.dynamics.backends.chain import chain_from_model
 from inertia_study.dynamics.inertia import CHUNK_SIZE, iter_inertia
 from inertia_study.dynamics.rnea import bias_terms, inertia_and_bias_terms, joint_kinds
@@ -170,6 +170,7 @@ class TorqueModel:
         self.lossless = bool(np.all(drives.efficiency == 1.0))
         self._buffers: dict[str, np.ndarray] = {}
         self._unrelated: np.ndarray | None = None
+        self._structure: tuple[np.ndarray, np.ndarray] | None = None
         from inertia_study.dynamics.backends.threads import configure_threads
 
         configure_threads()  # the kernels' thread count, as make_backend sets it (the one-pass kernel needs no backend)
@@ -204,9 +205,10 @@ class TorqueModel:
         if with_inertia:
             if self._unrelated is None:
                 self._unrelated = unrelated_pairs(self.chain.parent)
+                self._structure = chain_structure(self.chain)
             with stage("H"):
                 inertia_and_bias_terms(self.chain, q, qd, qdd, reflected=self.robot.drives.reflected_inertia, H=H,
-                                       unrelated=self._unrelated, **loads)
+                                       unrelated=self._unrelated, structure=self._structure, **loads)
         else:
             bias_terms(self.chain, q, qd, qdd, np.ascontiguousarray(H), **loads)
         drives = self.robot.drives

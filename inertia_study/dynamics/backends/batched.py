@@ -31,10 +31,57 @@ from inertia_study.dynamics.opcount import Operations
 BLOCK = 256  # samples per parallel task; scratch arrays are allocated once per block
 
 
+def sincos(x):
+    """``(sin x, cos x)``; in compiled code C's ``sincos`` (glibc) where there is one.
+
+    One call gives both for about the price of one of ``np.sin``/``np.cos`` (146 against 199 ns
+    for a six-joint sample here), the same numbers as the two (glibc computes them with the same
+    reduction and polynomials). Linked by name, so numba caches the kernels that call it; run
+    as Python (the operation counts), it is the two numpy calls.
+    """
+    return np.sin(x), np.cos(x)
+
+
+def _compiled_sincos() -> None:
+    from numba import types
+    from numba.extending import intrinsic, overload
+
+    if not sys.platform.startswith("linux"):
+        @overload(sincos, inline="always")
+        def _numpy(x):
+            return lambda x: (np.sin(x), np.cos(x))
+        return
+
+    from llvmlite import ir
+    from numba.core import cgutils
+
+    @intrinsic
+    def _libm(typingctx, x):
+        signature = types.UniTuple(types.float64, 2)(types.float64)
+
+        def codegen(context, builder, sig, args):
+            double = ir.DoubleType()
+            function = cgutils.get_or_insert_function(
+                builder.module, ir.FunctionType(ir.VoidType(), [double, double.as_pointer(), double.as_pointer()]), "sincos")
+            sine, cosine = cgutils.alloca_once(builder, double), cgutils.alloca_once(builder, double)
+            builder.call(function, [args[0], sine, cosine])
+            return context.make_tuple(builder, sig.return_type, [builder.load(sine), builder.load(cosine)])
+
+        return signature, codegen
+
+    @overload(sincos, inline="always")
+    def _glibc(x):
+        return lambda x: _libm(x)
+
+
+_compiled_sincos()
+
+
 @njit(cache=True, fastmath=False, inline="always")
 def axis_rotation(u, angle, out):
     """Rodrigues: ``out`` = R = E + s [u]x + (1 - c) [u]x^2, the turn by ``angle`` about the unit ``u`` (compiled)."""
-    axis_rotation_cs(u, np.cos(angle), np.sin(angle), out)
+    s, c = sincos(angle)
+    axis_rotation_cs(u, c, s, out)
 
 
 @njit(cache=True, fastmath=False, inline="always")
@@ -55,7 +102,7 @@ def axis_rotation_cs(u, c, s, out):
 
 @njit(cache=True, parallel=True, nogil=True)
 def _crba_batch(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrelated, q, out,
-                base_mass, base_lever, base_inertia, floating):
+                base_mass, base_lever, base_inertia, floating, perm, along):
     n = parent.shape[0]
     T = q.shape[0]
     blocks = (T + BLOCK - 1) // BLOCK
@@ -77,16 +124,17 @@ def _crba_batch(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrel
                 if not prismatic[j]:
                     axis_rotation(axis[j], q[t, j], Qr[j])
             crba_sample(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrelated, q[t], Qr, out[t], R, P, Sv,
-                        Sw, M, Hm, Ib, A, base_mass, base_lever, base_inertia, floating)
+                        Sw, M, Hm, Ib, A, base_mass, base_lever, base_inertia, floating, perm, along)
 
 
 @njit(cache=True, inline="always")
 def crba_sample(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrelated, q, Qr, out, R, P, Sv, Sw, M, Hm,
-                Ib, A, base_mass, base_lever, base_inertia, floating):
+                Ib, A, base_mass, base_lever, base_inertia, floating, perm, along):
     """H_rigid of one sample into ``out`` ``(size, size)`` at joint coordinates ``q`` ``(n,)``.
 
     ``Qr[j]`` is the rotation of each revolute joint j (:func:`axis_rotation`, filled by the
-    caller); the rest is scratch. The body of :func:`_crba_batch`, shared with the kernel that computes H and the joint torques in one
+    caller); ``perm`` and ``along`` are :func:`chain_structure`'s (the products by 0 and +-1
+    it finds are skipped: the same numbers); the rest is scratch. The body of :func:`_crba_batch`, shared with the kernel that computes H and the joint torques in one
     pass (:mod:`inertia_study.dynamics.rnea`).
     """
     n = parent.shape[0]
@@ -96,18 +144,26 @@ def crba_sample(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrel
         w = j + 1
         # A = R_parent @ placement rotation; P_j = P_parent + R_parent @ placement translation
         for r in range(3):
-            for c in range(3):
-                acc = 0.0
-                for k in range(3):
-                    acc += R[p, r, k] * prot[j, k, c]
-                A[r, c] = acc
+            if perm[j, 0] >= 0:  # a signed permutation: each column of A is one of R_parent's, signed
+                for c in range(3):
+                    A[r, c] = R[p, r, perm[j, c]] * prot[j, perm[j, c], c]
+            else:
+                for c in range(3):
+                    acc = 0.0
+                    for k in range(3):
+                        acc += R[p, r, k] * prot[j, k, c]
+                    A[r, c] = acc
             acc = P[p, r]
             for k in range(3):
                 acc += R[p, r, k] * ptra[j, k]
             P[w, r] = acc
-        uw0 = A[0, 0] * axis[j, 0] + A[0, 1] * axis[j, 1] + A[0, 2] * axis[j, 2]
-        uw1 = A[1, 0] * axis[j, 0] + A[1, 1] * axis[j, 1] + A[1, 2] * axis[j, 2]
-        uw2 = A[2, 0] * axis[j, 0] + A[2, 1] * axis[j, 1] + A[2, 2] * axis[j, 2]
+        a = along[j]
+        if a >= 0:  # the axis is the frame's x, y or z: the world axis is that column of A
+            uw0, uw1, uw2 = A[0, a], A[1, a], A[2, a]
+        else:
+            uw0 = A[0, 0] * axis[j, 0] + A[0, 1] * axis[j, 1] + A[0, 2] * axis[j, 2]
+            uw1 = A[1, 0] * axis[j, 0] + A[1, 1] * axis[j, 1] + A[1, 2] * axis[j, 2]
+            uw2 = A[2, 0] * axis[j, 0] + A[2, 1] * axis[j, 1] + A[2, 2] * axis[j, 2]
         if prismatic[j]:
             for r in range(3):
                 for c in range(3):
@@ -122,9 +178,18 @@ def crba_sample(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrel
             Sv[j, 1] = uw1
             Sv[j, 2] = uw2
         else:
-            for r in range(3):
-                for c in range(3):
-                    R[w, r, c] = A[r, 0] * Qr[j, 0, c] + A[r, 1] * Qr[j, 1, c] + A[r, 2] * Qr[j, 2, c]
+            if a >= 0:  # Qr is 0 in row a and column a but for Qr[a, a]: only the products that are not 0
+                e, f = (1, 2) if a == 0 else ((0, 2) if a == 1 else (0, 1))
+                for r in range(3):
+                    for c in range(3):
+                        if c == a:
+                            R[w, r, c] = A[r, a] * Qr[j, a, a]
+                        else:
+                            R[w, r, c] = A[r, e] * Qr[j, e, c] + A[r, f] * Qr[j, f, c]
+            else:
+                for r in range(3):
+                    for c in range(3):
+                        R[w, r, c] = A[r, 0] * Qr[j, 0, c] + A[r, 1] * Qr[j, 1, c] + A[r, 2] * Qr[j, 2, c]
             Sw[j, 0] = uw0
             Sw[j, 1] = uw1
             Sw[j, 2] = uw2
@@ -218,6 +283,33 @@ def _floating_block(parent, M, Hm, Ib, base_mass, base_lever, base_inertia, out)
             out[3 + r, c] = out[c, 3 + r]
 
 
+def chain_structure(chain: Chain, *, general: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """What the CRBA kernel need not multiply: ``(perm (n, 3), along (n,))``.
+
+    ``perm[j, c]`` is the row of the one nonzero (+-1) entry in column c of joint j's placement
+    rotation when that rotation is a signed permutation (a frame turned by multiples of
+    90 degrees, as in URDF arms), else -1 (row 0); ``along[j]`` is 0, 1 or 2 when the joint's
+    axis is exactly its frame's x, y or z, else -1. The products with the zeros are left out
+    and those with +-1 taken as they are, which gives the same numbers bit for bit (adding an
+    exact zero changes no sum). ``general``: every entry -1, the kernel's general path (the
+    operation counts are the general kernel's).
+    """
+    n = chain.n
+    perm = np.full((n, 3), -1, dtype=np.int64)
+    along = np.full(n, -1, dtype=np.int64)
+    if general:
+        return perm, along
+    for j in range(n):
+        rotation = chain.placement_rotation[j]
+        nonzero = rotation != 0.0
+        if np.all(nonzero.sum(axis=0) == 1) and np.all(nonzero.sum(axis=1) == 1) and np.all(np.abs(rotation[nonzero]) == 1.0):
+            perm[j] = np.argmax(nonzero, axis=0)
+        for k in range(3):
+            if np.array_equal(chain.axis[j], np.eye(3)[k]):
+                along[j] = k
+    return perm, along
+
+
 def unrelated_pairs(parent: np.ndarray) -> np.ndarray:
     """``(k, 2)`` pairs ``i < j`` where neither joint carries the other (H_ij = 0)."""
     pairs = []
@@ -239,6 +331,7 @@ class BatchedCRBA:
     def __init__(self, model) -> None:
         self.chain: Chain = chain_from_model(model)
         self.unrelated = unrelated_pairs(self.chain.parent)
+        self.structure = chain_structure(self.chain)
 
     @property
     def size(self) -> int:
@@ -261,12 +354,16 @@ class BatchedCRBA:
         try:
             _crba_batch(c.parent, c.prismatic, c.axis, c.placement_rotation, c.placement_translation, c.mass,
                         c.lever, c.inertia, self.unrelated, np.ascontiguousarray(joints, dtype=np.float64), out,
-                        float(mass), np.asarray(lever, dtype=float), np.asarray(inertia, dtype=float), floating)
+                        float(mass), np.asarray(lever, dtype=float), np.asarray(inertia, dtype=float), floating,
+                        *self.structure)
         finally:
             numba.set_num_threads(threads)
 
     def count_operations(self, q: np.ndarray) -> Operations:
         """Count one sample at ``q`` ``(size,)`` by running the kernel's Python source on counted numbers.
+
+        The general path's count: the products by 0 and +-1 that :func:`chain_structure` lets the
+        compiled kernel skip for a robot's frames are counted as the general kernel does them.
 
         The kernel allocates its own scratch, so numpy's ``empty``/``zeros`` make object arrays while it runs.
         """
@@ -280,5 +377,5 @@ class BatchedCRBA:
                         opcount.counted(c.placement_translation), opcount.counted(c.mass),
                         opcount.counted(c.lever), opcount.counted(c.inertia), self.unrelated,
                         opcount.counted(joints[None]), out, opcount.Counted(mass), opcount.counted(lever),
-                        opcount.counted(inertia), floating)
+                        opcount.counted(inertia), floating, *chain_structure(c, general=True))
         return Operations({"all": tally}, opcount.values(out[0]))
