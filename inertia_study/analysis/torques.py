@@ -201,10 +201,19 @@ class TorqueSink:
         self.accumulator = TorqueAccumulator(self.model)
         self.consumers = tuple(consumers)
         self._ready: tuple[int, TorqueChunk] | None = None  # the chunk computed with its H
+        self._into: Callable[[slice], tuple[np.ndarray, TorqueChunk]] | None = None
 
     def subscribe(self, consumer: ChunkConsumer) -> None:
         """Also hand each chunk's torques to ``consumer`` (``consumer(samples, chunk)``; the arrays are reused)."""
         self.consumers = (*self.consumers, consumer)
+
+    def write_into(self, buffers: Callable[[slice], tuple[np.ndarray, TorqueChunk]]) -> None:
+        """Compute each chunk's H and torques into ``buffers(samples)``'s arrays, on the one-pass route.
+
+        ``buffers(samples)`` gives ``(H, torques)`` arrays of at least the chunk's rows (a
+        writer's, which then need no copy), and may wait until one is free.
+        """
+        self._into = buffers
 
     def inertia_chunks(self, samples: slice, *, method: str, chunk_size: int) -> Iterator[tuple[slice, np.ndarray]] | None:
         """``(samples, H)`` of the range ``samples`` with this sink's torques computed in the same pass, or None.
@@ -222,11 +231,17 @@ class TorqueSink:
     def _fused(self, samples: slice, chunk_size: int) -> Iterator[tuple[slice, np.ndarray]]:
         n = self.model.robot.n
         start, stop = samples.start or 0, samples.stop
-        buffer = np.empty((min(chunk_size, max(stop - start, 1)), n, n))
+        buffer = None if self._into is not None else np.empty((min(chunk_size, max(stop - start, 1)), n, n))
         for a in range(start, stop, chunk_size):
             chunk_samples = slice(a, min(a + chunk_size, stop))
-            H = buffer[: chunk_samples.stop - a]
-            self._ready = (a, self.model.compute_with_inertia(chunk_samples, H, self.trajectory))
+            k = chunk_samples.stop - a
+            out = None
+            if buffer is None:
+                matrices, out = self._into(chunk_samples)
+                H = matrices[:k]
+            else:
+                H = buffer[:k]
+            self._ready = (a, self.model.compute_with_inertia(chunk_samples, H, self.trajectory, out=out))
             yield chunk_samples, H
         self._ready = None
 

@@ -185,20 +185,29 @@ class TorqueModel:
         """The torques of ``samples`` of ``trajectory``, given their H ``(k, n, n)`` (link side, rotors included)."""
         return self._compute(samples, H, trajectory, with_inertia=False)
 
-    def compute_with_inertia(self, samples: slice, H: np.ndarray, trajectory: Trajectory) -> TorqueChunk:
+    def compute_with_inertia(self, samples: slice, H: np.ndarray, trajectory: Trajectory,
+                             out: TorqueChunk | None = None) -> TorqueChunk:
         """:meth:`compute`, H computed in the same compiled pass into ``H`` ``(k, n, n)``.
+
+        ``out``: arrays of at least ``k`` rows to fill (a writer's buffers, so nothing is
+        copied for it), instead of this model's own.
 
         H is the batched CRBA's with the rotors (what :func:`~inertia_study.dynamics.inertia.iter_inertia`
         gives with ``crba-batched``, the same numbers), and the torques are those of that H:
         the kinematics' cosines and sines are taken once for both (:func:`~inertia_study.dynamics.rnea.inertia_and_bias_terms`).
         """
-        return self._compute(samples, H, trajectory, with_inertia=True)
+        return self._compute(samples, H, trajectory, with_inertia=True, out=out)
 
-    def _compute(self, samples: slice, H: np.ndarray, trajectory: Trajectory, *, with_inertia: bool) -> TorqueChunk:
+    def _compute(self, samples: slice, H: np.ndarray, trajectory: Trajectory, *, with_inertia: bool,
+                 out: TorqueChunk | None = None) -> TorqueChunk:
         q, qd, qdd = trajectory.q[samples], trajectory.qd[samples], trajectory.qdd[samples]
         k = len(q)
-        parts = {name: self._buffer(name, k) for name in PARTS}
-        link = self._buffer("link", k)
+        if out is None:
+            parts = {name: self._buffer(name, k) for name in PARTS}
+            link, motor, speed = (self._buffer(name, k) for name in ("link", "motor", "motor_speed"))
+        else:
+            parts = {name: out.parts[name][:k] for name in PARTS}
+            link, motor, speed = out.link[:k], out.motor[:k], out.motor_speed[:k]
         kernel_out = {kernel: parts[name] for name, kernel in _KERNEL_PARTS.items()}
         loads = {"gravity": self.gravity, "wrench": self.loads.wrench, "wrench_joint": self.wrench_joint,
                  "wrench_point": self.wrench_point, "out": {**kernel_out, "total": link}, "kinds": self.kinds}
@@ -218,13 +227,11 @@ class TorqueModel:
             link += friction
         else:
             friction.fill(0.0)
-        motor = self._buffer("motor", k)
         if self.lossless:
             drives.motor_torque(link, out=motor)
         else:  # the rotors and the motor friction act before the gearbox
             motor_side = drives.reflected_inertia * qdd + friction
             np.copyto(motor, drives.motor_side_torque(link - motor_side, motor_side, qd))
-        speed = self._buffer("motor_speed", k)
         drives.motor_speed(qd, out=speed)
         return TorqueChunk(parts=parts, link=link, motor=motor, motor_speed=speed)
 

@@ -25,6 +25,7 @@ from inertia_study.trajectory.trajectory import Trajectory
 from inertia_study.version import __version__
 
 PROGRAM_SUFFIXES = (".yaml", ".yml")  # trajectory files that are motion programs (attached)
+BUFFERS = 3  # chunks in flight: one the study fills (in place, see WriterThread.buffers), two for the writers
 MEDIA_TYPES = {".urdf": "application/xml", ".xml": "application/xml", ".mjcf": "application/xml",
                ".yaml": "application/yaml", ".yml": "application/yaml", ".csv": "text/csv"}
 
@@ -138,10 +139,11 @@ class WriterThread:
 
     A study sink (``(samples, H)``), and with torques a consumer of the
     :class:`~inertia_study.analysis.torques.TorqueSink` (:meth:`torques`, called before the
-    sink for the same chunk): each chunk's H and torques are copied into one of two buffers
-    and handed to the thread, which feeds the :class:`RecordedSeries` and every writer in
-    order; the study computes the next chunk meanwhile (the kernels release the GIL). The
-    study waits when both buffers are in use. The first error of a writer is raised by the
+    sink for the same chunk): each chunk's H and torques are in one of :data:`BUFFERS`
+    buffers, computed there by the study's one-pass kernel (:meth:`buffers`) or copied, and
+    handed to the thread, which feeds the :class:`RecordedSeries` and every writer in order;
+    the study computes the next chunk meanwhile (the kernels release the GIL). The study
+    waits when every buffer is in use. The first error of a writer is raised by the
     next call or by :meth:`finish`, unchanged (an :class:`~inertia_study.errors.OutputError`
     stays one). The thread runs in a copy of the caller's context, so ``analyze --profile``
     sees its stages.
@@ -154,7 +156,7 @@ class WriterThread:
         self.series = series
         n = robot.n
         self._free: queue.Queue = queue.Queue()
-        for _ in range(2):
+        for _ in range(BUFFERS):
             torques = None
             if series.torques:
                 torques = TorqueChunk(parts={name: np.empty((chunk_size, n)) for name in PARTS}, link=np.empty((chunk_size, n)),
@@ -174,19 +176,30 @@ class WriterThread:
             self._held = (samples.start, self._free.get())  # waits while the thread has both
         return self._held[1]
 
+    def buffers(self, samples: slice) -> tuple:
+        """``(H, torques)``: the arrays the chunk ``samples`` is handed over in; waits while the thread has both.
+
+        Given to :meth:`~inertia_study.analysis.torques.TorqueSink.write_into`, the study
+        computes into them and nothing is copied.
+        """
+        return self._buffers(samples)
+
     def torques(self, samples: slice, chunk) -> None:
-        """Copy the chunk's torques (a ``TorqueSink`` consumer)."""
+        """Copy the chunk's torques (a ``TorqueSink`` consumer), unless they were computed in place."""
         _, torques = self._buffers(samples)
         k = len(chunk.link)
+        if shares(chunk.link, torques.link):
+            return
         for name, values in chunk.parts.items():
             np.copyto(torques.parts[name][:k], values)
         for name in ("link", "motor", "motor_speed"):
             np.copyto(getattr(torques, name)[:k], getattr(chunk, name))
 
     def __call__(self, samples: slice, H: np.ndarray) -> None:
-        """Copy the chunk's H and hand the chunk to the thread."""
+        """Copy the chunk's H (unless computed in place) and hand the chunk to the thread."""
         matrices, torques = self._buffers(samples)
-        np.copyto(matrices[: len(H)], H)
+        if not shares(H, matrices):
+            np.copyto(matrices[: len(H)], H)
         self._held = None
         self._jobs.put((samples, matrices, torques))
 
@@ -223,6 +236,11 @@ class WriterThread:
         if self._thread.is_alive():
             self._jobs.put(None)
             self._thread.join()
+
+
+def shares(view: np.ndarray, buffer: np.ndarray) -> bool:
+    """True when ``view`` is the first rows of ``buffer`` (computed in place, nothing to copy)."""
+    return view is buffer or view.base is buffer
 
 
 @contextmanager
@@ -266,6 +284,7 @@ def open_recordings(robot: Robot, trajectory: Trajectory, *, mcap: Path | None =
         thread = WriterThread(sinks, series, robot, min(chunk_size, trajectory.samples))
         if torques is not None:
             torques.subscribe(thread.torques)
+            torques.write_into(thread.buffers)  # the one-pass route computes into the thread's buffers
         yield [thread]
         thread.finish()
         for sink in list(sinks):
