@@ -219,6 +219,36 @@ def _sync(stream: IO) -> None:
     os.fsync(stream.fileno())
 
 
+class WriteBehind:
+    """A binary stream's ``write`` and ``flush`` that hand the file to the disk every ``every`` bytes.
+
+    Without it the operating system writes a recording back when it chooses, often only at
+    the final ``fsync`` of :meth:`AtomicOutput.commit`, which then waits for the whole file
+    (seconds for an hour of recordings). Syncing on the writing thread as the file grows
+    (``fdatasync``, which releases the GIL) keeps that last wait to the tail; it costs the
+    writing thread the time the disk takes, while the study computes.
+    """
+
+    def __init__(self, stream: IO, *, every: int = 64 << 20) -> None:
+        self.stream = stream
+        self.every = every
+        self._unsynced = 0
+
+    def write(self, data) -> int:
+        """Write ``data``; sync the file once ``every`` bytes are unsynced."""
+        written = self.stream.write(data)
+        self._unsynced += len(data)
+        if self._unsynced >= self.every:
+            self.stream.flush()
+            os.fdatasync(self.stream.fileno())
+            self._unsynced = 0
+        return written
+
+    def flush(self) -> None:
+        """Hand what is written to the operating system."""
+        self.stream.flush()
+
+
 class AtomicOutput:
     """A binary file written under a partial name in the destination's directory.
 

@@ -22,7 +22,7 @@ from inertia_study.errors import OutputError
 from inertia_study.io.codecs.jointstate_cdr import JOINT_STATE, JOINT_STATE_DEFINITION
 from inertia_study.io.codecs.mcap_bulk import ZSTD_LEVEL, BulkMcapWriter
 from inertia_study.io.codecs.mcap_records import METADATA_NAME, filled, first_record, sample_records
-from inertia_study.io.writers.outputs import AtomicOutput, write_error
+from inertia_study.io.writers.outputs import AtomicOutput, WriteBehind, write_error
 from inertia_study.io.writers.recording_topics import (
     TOPIC_COUPLING,
     TOPIC_EFFECTIVE_INERTIA,
@@ -104,7 +104,7 @@ class _RecordingFile:
         self.path = Path(path)
         self._output = AtomicOutput(self.path)
         try:
-            self._writer = BulkMcapWriter(self._output.stream, level=level)
+            self._writer = BulkMcapWriter(WriteBehind(self._output.stream), level=level)
         except BaseException:
             self._output.abort()
             raise

@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from inertia_study.analysis.elements import coupling, coupling_matrix, coupling_pairs, element_names
-from inertia_study.io.writers.outputs import AtomicOutput, write_error
+from inertia_study.io.writers.outputs import AtomicOutput, WriteBehind, write_error
 from inertia_study.io.writers.recording_series import DISPLAY_RATE, RecordedSeries
 from inertia_study.io.writers.rerun_robot import ENTITY_ROBOT, eye_controls, robot_drawing
 from inertia_study.model.drives import RPM, Frame
@@ -173,7 +173,7 @@ class RrdRecording:
         self._collected_shown: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._output = AtomicOutput(self.path)
         read_fd, write_fd = os.pipe()
-        self._pump = _Pump(read_fd, self._output.stream)
+        self._pump = _Pump(read_fd, WriteBehind(self._output.stream))
         self._pump.start()
         self.rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"inertia-study-{os.getpid()}-{id(self):x}")
         try:
