@@ -309,8 +309,12 @@ class DisplayMcapRecording(_RecordingFile):
         self._futures: list[list] = [[], []]
         self._turn = 0
         self._max_samples = max(1, CHUNK_BYTES // self._full_records.size)
-        self._link = flat_elements(robot)["link"][0]
+        link = flat_elements(robot)["link"][0]  # the upper triangle, row by row: one run of columns per row
+        cuts = np.flatnonzero(np.diff(link) != 1) + 1
+        starts, stops = np.r_[0, cuts], np.r_[cuts, len(link)]
+        self._link_runs = [(int(link[a]), int(a), int(b - a)) for a, b in zip(starts, stops, strict=True)]
         self._frames = {frame: frame_elements(robot.n, frame) for frame in FRAMES}
+        self._arange = np.arange(0, dtype=np.int64)
 
     def layout_metadata(self) -> dict[str, str]:
         """What is stored at which rate, and how to get every frame back at full rate."""
@@ -379,7 +383,7 @@ class DisplayMcapRecording(_RecordingFile):
         if ns[0] <= self._last_ns or np.any(np.diff(ns) <= 0):
             raise OutputError(f"{self.path}: sample times closer than 1 ns cannot be recorded")
         self._last_ns = int(ns[-1])
-        flat = H.reshape(len(H), -1)[:, self._link]
+        flat = H.reshape(len(H), -1)
         t = self.trajectory.t[samples]
         bounds = chunk_bounds(t, float(self.trajectory.t[0]), self._max_samples, DISPLAY_CHUNK_SECONDS)
         ends = np.searchsorted(point_ns, [ns[b - 1] for _, b in bounds], side="right")
@@ -390,7 +394,9 @@ class DisplayMcapRecording(_RecordingFile):
             rows["0.log_time"] = ns[a:b]
             rows["0.publish_time"] = ns[a:b]
             rows["0.sequence"] = np.arange(samples.start + a, samples.start + b) & 0xFFFFFFFF
-            rows["0.data"] = flat[a:b]
+            data = rows["0.data"]
+            for source, target, width in self._link_runs:  # runs of H's row-major elements: no gathered copy
+                data[:, target:target + width] = flat[a:b, source:source + width]
             self._futures[self._turn].append(self._queue_chunk(rows, ns[a:b], shown[done:end], point_ns[done:end]))
             done = max(done, int(end))
         self._turn = 1 - self._turn
@@ -399,17 +405,24 @@ class DisplayMcapRecording(_RecordingFile):
         """Queue one MCAP chunk: the full-rate records, then the envelope points."""
         offsets, times = {}, {}
         size = self._full_records.size
+        steps = self._steps(max(len(rows), len(shown)))
         for channel, start in zip(self._full_channels, self._full_records.starts, strict=True):
             if len(rows):
-                offsets[channel] = np.arange(len(rows), dtype=np.int64) * size + start
+                offsets[channel] = steps[: len(rows)] * size + start
                 times[channel] = ns
         base = len(rows) * size
         for channel, start in zip(self._shown_channels, self._shown_records.starts, strict=True):
             if len(shown):
-                offsets[channel] = base + np.arange(len(shown), dtype=np.int64) * self._shown_records.size + start
+                offsets[channel] = steps[: len(shown)] * self._shown_records.size + (base + start)
                 times[channel] = shown_ns
         parts = [part.view(np.uint8) for part in (rows, shown) if len(part)]
         return self._writer.add_chunk(parts, times, offsets)
+
+    def _steps(self, count: int) -> np.ndarray:
+        """``0, 1, ..., count - 1`` (int64), kept between chunks."""
+        if len(self._arange) < count:
+            self._arange = np.arange(count, dtype=np.int64)
+        return self._arange[:count]
 
     def _write_last(self) -> None:
         """The last bucket of the envelopes."""
