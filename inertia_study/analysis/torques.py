@@ -231,15 +231,17 @@ class TorqueSink:
     def _fused(self, samples: slice, chunk_size: int) -> Iterator[tuple[slice, np.ndarray]]:
         n = self.model.robot.n
         start, stop = samples.start or 0, samples.stop
-        buffer = None if self._into is not None else np.empty((min(chunk_size, max(stop - start, 1)), n, n))
+        into = self._into
+        buffer = np.empty((min(chunk_size, max(stop - start, 1)), n, n)) if into is None else None
         for a in range(start, stop, chunk_size):
             chunk_samples = slice(a, min(a + chunk_size, stop))
             k = chunk_samples.stop - a
             out = None
-            if buffer is None:
-                matrices, out = self._into(chunk_samples)
+            if into is not None:
+                matrices, out = into(chunk_samples)
                 H = matrices[:k]
             else:
+                assert buffer is not None
                 H = buffer[:k]
             self._ready = (a, self.model.compute_with_inertia(chunk_samples, H, self.trajectory, out=out))
             yield chunk_samples, H

@@ -122,6 +122,10 @@ def analyze(
     options = trajectory_options(topic, fix, time, resample, start, end)
     check_outputs([output, mcap, rrd, layout_for(mcap)], inputs=run_inputs(robot_spec, trajectory_file, drives),
                   force=force)
+    if rrd is not None:
+        from inertia_study.io.writers.recordings import preload_rerun
+
+        preload_rerun()  # rerun's 0.3 s of import beside reading the inputs
     masses = sweep_masses(payload_sweep)
     loads = loads_of(gravity, wrench, wrench_frame, coulomb_speed)
     if tool_frame is not None and not cartesian:

@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -209,7 +210,7 @@ class TorqueModel:
             parts = {name: out.parts[name][:k] for name in PARTS}
             link, motor, speed = out.link[:k], out.motor[:k], out.motor_speed[:k]
         kernel_out = {kernel: parts[name] for name, kernel in _KERNEL_PARTS.items()}
-        loads = {"gravity": self.gravity, "wrench": self.loads.wrench, "wrench_joint": self.wrench_joint,
+        loads: dict[str, Any] = {"gravity": self.gravity, "wrench": self.loads.wrench, "wrench_joint": self.wrench_joint,
                  "wrench_point": self.wrench_point, "out": {**kernel_out, "total": link}, "kinds": self.kinds}
         if with_inertia:
             if self._unrelated is None:

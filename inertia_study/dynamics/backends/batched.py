@@ -52,7 +52,7 @@ def _compiled_sincos() -> None:
             return lambda x: (np.sin(x), np.cos(x))
         return
 
-    from llvmlite import ir
+    from llvmlite import ir  # type: ignore[import-untyped]
     from numba.core import cgutils
 
     @intrinsic

@@ -25,7 +25,7 @@ import time
 from collections import deque
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
-from typing import IO, Any
+from typing import Any, Protocol
 
 import numpy as np
 import zstandard
@@ -56,6 +56,16 @@ MAX_PENDING = 4  # chunks queued for the writer before add_chunk waits
 COMPRESSION_THREADS = 2
 
 
+class ByteStream(Protocol):
+    """Where the file's bytes go: a binary file, or a wrapper of one with ``write`` and ``flush``."""
+
+    def write(self, data: Any, /) -> int:
+        """Write ``data`` (bytes or a buffer)."""
+
+    def flush(self) -> None:
+        """Hand what is written to the operating system."""
+
+
 class BulkMcapWriter:
     """Writes an MCAP file whose messages arrive as whole chunks of records.
 
@@ -69,7 +79,7 @@ class BulkMcapWriter:
 
     """
 
-    def __init__(self, stream: IO[bytes], *, level: int = ZSTD_LEVEL) -> None:
+    def __init__(self, stream: ByteStream, *, level: int = ZSTD_LEVEL) -> None:
         require_tested_mcap()
         from inertia_study.stages import current
 

@@ -11,6 +11,7 @@ import contextvars
 import hashlib
 import json
 import queue
+import sys
 import threading
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -30,10 +31,40 @@ MEDIA_TYPES = {".urdf": "application/xml", ".xml": "application/xml", ".mjcf": "
                ".yaml": "application/yaml", ".yml": "application/yaml", ".csv": "text/csv"}
 
 
+def preload_rerun() -> None:
+    """Start importing rerun on a thread of its own, once.
+
+    About 0.3 s of start-up here, which then overlaps the work done before the ``.rrd``
+    recording opens (reading, hashing the trajectory). An import that fails is left for the recording's own ``import rerun`` to report.
+    """
+    global _preloading
+    if _preloading or "rerun" in sys.modules:
+        return
+    _preloading = True
+
+    def load() -> None:
+        try:
+            import rerun  # noqa: F401
+            import rerun.blueprint  # noqa: F401
+        except Exception:  # noqa: BLE001, S110 (raised again where rerun is used)
+            pass
+
+    threading.Thread(target=load, name="rerun-import", daemon=True).start()
+
+
+_preloading = False
+
+
 def check_recordings(*, mcap: Path | None, rrd: Path | None, inputs: Sequence[Path | str | None],
                      force: bool) -> None:
-    """Raise :class:`~inertia_study.errors.OutputError` for any output that cannot be written."""
+    """Raise :class:`~inertia_study.errors.OutputError` for any output that cannot be written.
+
+    With ``rrd``, rerun starts loading meanwhile (:func:`preload_rerun`).
+    """
     from inertia_study.io.writers.foxglove_layout import layout_path
+
+    if rrd is not None:
+        preload_rerun()
 
     outputs = [p for p in (mcap, rrd) if p is not None]
     if mcap is not None:
