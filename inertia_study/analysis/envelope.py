@@ -64,18 +64,27 @@ def _fold(t, values, columns, pairs, roots, series, t0, bucket, state_bucket, st
                 lo_at[j] = 0
                 hi_at[j] = 0
         else:
-            c = count[0]
-            for j in range(m):
-                v = row[j]
-                if v < lo[j]:
-                    lo[j] = v
-                    lo_at[j] = c
-                if v > hi[j]:
-                    hi[j] = v
-                    hi_at[j] = c
+            _update(row, lo, hi, lo_at, hi_at, count[0])
         state_last[0] = t[s]
         count[0] += 1
     return points
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _update(row, lo, hi, lo_at, hi_at, c):
+    """The running extremes of the open bucket with one more sample ``row`` (its place ``c`` in the bucket).
+
+    Written as selects, not branches, so that the loop over the series is vectorised: the
+    same strict comparisons (a tie keeps the earlier sample).
+    """
+    for j in range(row.shape[0]):
+        v = row[j]
+        below = v < lo[j]
+        above = v > hi[j]
+        lo[j] = v if below else lo[j]
+        lo_at[j] = c if below else lo_at[j]
+        hi[j] = v if above else hi[j]
+        hi_at[j] = c if above else hi_at[j]
 
 
 @njit(cache=True, nogil=True)
