@@ -144,18 +144,3 @@ def test_series_accumulator_equals_the_numpy_route(chunks):
     same(got.argmax, where)
     same(got.rms, np.sqrt(sumsq / len(x)))
 
-
-def test_symmetric_element_statistics_are_the_full_ones():
-    """Folding only the upper triangle of exactly symmetric matrices gives every statistic bit for bit."""
-    rng = np.random.default_rng(5)
-    A = rng.normal(size=(900, 5, 5))
-    H = A + A.transpose(0, 2, 1)  # bit-symmetric
-    H[300:310] = H[290]  # ties: the first sample is kept
-    full, upper = ElementAccumulator(5), ElementAccumulator(5, symmetric=True)
-    for start in range(0, 900, 256):
-        chunk = slice(start, min(start + 256, 900))
-        full.add(chunk, H[chunk])
-        upper.add(chunk, H[chunk])
-    a, b = full.result(), upper.result()
-    for name in ("min", "max", "mean", "std", "max_abs", "argmax_abs"):
-        np.testing.assert_array_equal(getattr(b, name), getattr(a, name))

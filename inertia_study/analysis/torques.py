@@ -82,18 +82,20 @@ class SeriesAccumulator:
         return SeriesStats(peak=self.peak.copy(), argmax=self.argmax.copy(), rms=np.sqrt(self.sumsq / self.count))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _add_series(x, start, peak, argmax, sumsq):  # pragma: no cover - compiled
-    """:meth:`SeriesAccumulator.add` on a chunk ``x`` ``(k, n)``."""
+    """:meth:`SeriesAccumulator.add` on a chunk ``x`` ``(k, n)`` (selects, not branches: the loop over axes vectorises)."""
     k, n = x.shape
     squares = np.zeros(n)
     for t in range(k):
+        at = start + t
         for i in range(n):
             v = x[t, i]
             squares[i] += v * v
-            if abs(v) > peak[i]:
-                peak[i] = abs(v)
-                argmax[i] = start + t
+            a = abs(v)
+            better = a > peak[i]
+            peak[i] = a if better else peak[i]
+            argmax[i] = at if better else argmax[i]
     for i in range(n):
         sumsq[i] += squares[i]
 
