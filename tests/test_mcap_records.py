@@ -331,3 +331,26 @@ def test_the_compiled_index_check_gives_the_numpy_table(sizes):
         bad = [body] + indexes[1:]
         assert indexed_boundaries(buffer, bad) is None
         assert indexed_boundaries(buffer, bad, compiled=True) is None
+
+
+def test_compiled_fill_writes_the_bytes_of_a_structured_assignment():
+    """record_fill stores sequence, times and the float64 array where numpy's field assignment puts them."""
+    from inertia_study.io.codecs.mcap_records import filled, sample_records
+    from inertia_study.io.codecs.multiarray_cdr import multiarray_layout
+    from inertia_study.io.codecs.record_fill import fill_messages
+
+    rng = np.random.default_rng(3)
+    records = sample_records([multiarray_layout(5, "a"), multiarray_layout(21, "link")], [3, 7])
+    k = 257
+    ns = np.cumsum(rng.integers(1, 10**6, k)) + (1 << 41)
+    values = rng.normal(size=(k, 36))
+    columns = np.sort(rng.choice(36, 21, replace=False))
+    first = 2**32 - 100  # the sequence wraps
+    expected, found = filled(records, k), filled(records, k)
+    for number, (data, cols) in enumerate([(values[:, :5], None), (values, columns)]):
+        expected[f"{number}.log_time"] = ns
+        expected[f"{number}.publish_time"] = ns
+        expected[f"{number}.sequence"] = (first + np.arange(k)) & 0xFFFFFFFF
+        expected[f"{number}.data"] = data if cols is None else data[:, cols]
+        fill_messages(found, prefix=f"{number}.", ns=ns, first_sequence=first, values=data, columns=cols)
+    assert found.tobytes() == expected.tobytes()

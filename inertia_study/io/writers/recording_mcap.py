@@ -22,6 +22,7 @@ from inertia_study.errors import OutputError
 from inertia_study.io.codecs.jointstate_cdr import JOINT_STATE, JOINT_STATE_DEFINITION
 from inertia_study.io.codecs.mcap_bulk import ZSTD_LEVEL, BulkMcapWriter
 from inertia_study.io.codecs.mcap_records import METADATA_NAME, filled, first_record, sample_records
+from inertia_study.io.codecs.record_fill import fill_messages
 from inertia_study.io.writers.outputs import AtomicOutput, WriteBehind, write_error
 from inertia_study.io.writers.recording_topics import (
     TOPIC_COUPLING,
@@ -309,10 +310,7 @@ class DisplayMcapRecording(_RecordingFile):
         self._futures: list[list] = [[], []]
         self._turn = 0
         self._max_samples = max(1, CHUNK_BYTES // self._full_records.size)
-        link = flat_elements(robot)["link"][0]  # the upper triangle, row by row: one run of columns per row
-        cuts = np.flatnonzero(np.diff(link) != 1) + 1
-        starts, stops = np.r_[0, cuts], np.r_[cuts, len(link)]
-        self._link_runs = [(int(link[a]), int(a), int(b - a)) for a, b in zip(starts, stops, strict=True)]
+        self._link = flat_elements(robot)["link"][0]
         self._frames = {frame: frame_elements(robot.n, frame) for frame in FRAMES}
         self._arange = np.arange(0, dtype=np.int64)
 
@@ -366,13 +364,9 @@ class DisplayMcapRecording(_RecordingFile):
         full, shown = self._buffers[self._turn]
         point_ns = self._times(points.t)
         if len(points):
-            columns = {"log_time": point_ns, "publish_time": point_ns}
-            sequence = self._points_written + np.arange(len(points))
             for number, values in enumerate(self.shown_values(points)):
-                for name, column in columns.items():
-                    shown[f"{number}.{name}"][: len(points)] = column
-                shown[f"{number}.sequence"][: len(points)] = sequence & 0xFFFFFFFF
-                shown[f"{number}.data"][: len(points)] = values
+                fill_messages(shown[: len(points)], prefix=f"{number}.", ns=point_ns, first_sequence=self._points_written,
+                              values=values)
             self._points_written += len(points)
         if H is None:  # the last bucket alone
             if len(points):
@@ -391,12 +385,8 @@ class DisplayMcapRecording(_RecordingFile):
         done = 0
         for (a, b), end in zip(bounds, ends, strict=True):
             rows = full[a:b]
-            rows["0.log_time"] = ns[a:b]
-            rows["0.publish_time"] = ns[a:b]
-            rows["0.sequence"] = np.arange(samples.start + a, samples.start + b) & 0xFFFFFFFF
-            data = rows["0.data"]
-            for source, target, width in self._link_runs:  # runs of H's row-major elements: no gathered copy
-                data[:, target:target + width] = flat[a:b, source:source + width]
+            fill_messages(rows, prefix="0.", ns=ns[a:b], first_sequence=samples.start + a, values=flat[a:b],
+                          columns=self._link)
             self._futures[self._turn].append(self._queue_chunk(rows, ns[a:b], shown[done:end], point_ns[done:end]))
             done = max(done, int(end))
         self._turn = 1 - self._turn
