@@ -160,7 +160,7 @@ class TorqueAccumulator:
         for name in PARTS:
             self.parts[name].add(samples, chunk.parts[name])
         self.speed.add(samples, chunk.motor_speed)
-        self.power.add(samples, chunk.motor * chunk.motor_speed)
+        self.power.add(samples, chunk.motor * chunk.motor_speed if chunk.power is None else chunk.power)
 
     def series(self) -> dict[str, SeriesAccumulator]:
         """Every series' accumulator by name: small, and without the model, so they travel between processes."""

@@ -136,6 +136,8 @@ class TorqueChunk:
         link: their sum, the torque each drive applies to its link.
         motor: the motor torque [N m] (gearbox efficiency applied).
         motor_speed: the motor speed [rad/s].
+        power: the motor's mechanical power ``tau_m w_m`` [W] (computed once for the
+            statistics and the recordings), or None where a chunk is built without it.
 
     """
 
@@ -143,6 +145,7 @@ class TorqueChunk:
     link: np.ndarray
     motor: np.ndarray
     motor_speed: np.ndarray = field(repr=False)
+    power: np.ndarray | None = field(default=None, repr=False)
 
 
 class TorqueModel:
@@ -203,6 +206,10 @@ class TorqueModel:
                  out: TorqueChunk | None = None) -> TorqueChunk:
         q, qd, qdd = trajectory.q[samples], trajectory.qd[samples], trajectory.qdd[samples]
         k = len(q)
+        if out is None or out.power is None:
+            power = self._buffer("power", k)
+        else:
+            power = out.power[:k]
         if out is None:
             parts = {name: self._buffer(name, k) for name in PARTS}
             link, motor, speed = (self._buffer(name, k) for name in ("link", "motor", "motor_speed"))
@@ -234,7 +241,8 @@ class TorqueModel:
             motor_side = drives.reflected_inertia * qdd + friction
             np.copyto(motor, drives.motor_side_torque(link - motor_side, motor_side, qd))
         drives.motor_speed(qd, out=speed)
-        return TorqueChunk(parts=parts, link=link, motor=motor, motor_speed=speed)
+        np.multiply(motor, speed, out=power)
+        return TorqueChunk(parts=parts, link=link, motor=motor, motor_speed=speed, power=power)
 
 
 def iter_torques(

@@ -42,7 +42,10 @@ CHUNK_SECONDS = 1.0  # trajectory time per MCAP chunk, at most
 DISPLAY_CHUNK_SECONDS = 4.0  # the same in the display layout: about 1 MB of messages, a quarter of the calls
 CHUNK_BYTES = 8 << 20  # uncompressed bytes per MCAP chunk, at most
 NS = 1_000_000_000
-DISPLAY_ZSTD_LEVEL = ZSTD_LEVEL  # level 3 is 8 % smaller but 4x slower (1 us a sample here): the bottleneck
+# zstd level of the display layout, measured on its chunks here (ratio, MB/s on one thread): -3 1.69 at 700, -7 1.60
+# at 810, -4..-6 1.46-1.54 at 810-970, +3 8 % smaller than -3 at a quarter of the speed. -7: 15 % less compression
+# time (the writers share two CPUs with the study) for 5 % more file
+DISPLAY_ZSTD_LEVEL = -7
 
 
 def flat_elements(robot: Robot) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:

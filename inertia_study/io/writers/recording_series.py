@@ -139,9 +139,11 @@ class RecordedSeries:
         The chunk's arrays are kept as they are (not copied) until the next chunk's torques.
         """
         n, k = self.robot.n, len(chunk.link)
-        if self._power is None or len(self._power) < k:
-            self._power = np.empty((k, n))
-        power = np.multiply(chunk.motor, chunk.motor_speed, out=self._power[:k])
+        power = chunk.power
+        if power is None:
+            if self._power is None or len(self._power) < k:
+                self._power = np.empty((k, n))
+            power = np.multiply(chunk.motor, chunk.motor_speed, out=self._power[:k])
         values = {"motor": chunk.motor, "link": chunk.link, **chunk.parts, "motor_speed": chunk.motor_speed, "power": power}
         self._torques = (samples.start, values)
         t = self.trajectory.t[samples]

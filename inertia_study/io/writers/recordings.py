@@ -191,7 +191,8 @@ class WriterThread:
             torques = None
             if series.torques:
                 torques = TorqueChunk(parts={name: np.empty((chunk_size, n)) for name in PARTS}, link=np.empty((chunk_size, n)),
-                                      motor=np.empty((chunk_size, n)), motor_speed=np.empty((chunk_size, n)))
+                                      motor=np.empty((chunk_size, n)), motor_speed=np.empty((chunk_size, n)),
+                                      power=np.empty((chunk_size, n)))
             self._free.put((np.empty((chunk_size, n, n)), torques))
         self._jobs: queue.Queue = queue.Queue()
         self._held: tuple[int, tuple] | None = None  # the buffers of the chunk being handed over
@@ -225,6 +226,10 @@ class WriterThread:
             np.copyto(torques.parts[name][:k], values)
         for name in ("link", "motor", "motor_speed"):
             np.copyto(getattr(torques, name)[:k], getattr(chunk, name))
+        if chunk.power is None:
+            np.multiply(chunk.motor, chunk.motor_speed, out=torques.power[:k])
+        else:
+            np.copyto(torques.power[:k], chunk.power)
 
     def __call__(self, samples: slice, H: np.ndarray) -> None:
         """Copy the chunk's H (unless computed in place) and hand the chunk to the thread."""
@@ -248,7 +253,7 @@ class WriterThread:
                     if torques is not None:
                         self.series.add_torques(samples, TorqueChunk(
                             parts={name: values[:k] for name, values in torques.parts.items()}, link=torques.link[:k],
-                            motor=torques.motor[:k], motor_speed=torques.motor_speed[:k]))
+                            motor=torques.motor[:k], motor_speed=torques.motor_speed[:k], power=torques.power[:k]))
                     for writer in self.writers:
                         writer(samples, matrices[:k])
             except BaseException as err:  # noqa: BLE001 (raised again on the study's thread)
