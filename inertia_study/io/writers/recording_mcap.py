@@ -77,8 +77,17 @@ def time_metadata(origin_ns: int, offset: float) -> dict[str, str]:
 
 
 def envelope_capacity(t: np.ndarray, chunk: int, bucket: float) -> int:
-    """The most envelope points one study chunk of ``chunk`` samples can complete (two per bucket it touches)."""
-    span = float(np.max(t[chunk - 1:] - t[: len(t) - chunk + 1])) if len(t) > chunk else float(t[-1] - t[0])
+    """At least the most envelope points one study chunk of ``chunk`` samples can complete (two per bucket it touches).
+
+    Any ``chunk`` consecutive samples lie within two consecutive blocks of ``chunk`` samples
+    from the start, so the longest span of two blocks bounds their span (one pass over the
+    block edges, not over every window of a long trajectory).
+    """
+    if len(t) <= chunk:
+        span = float(t[-1] - t[0])
+    else:
+        starts = np.arange(0, len(t), chunk)
+        span = float(np.max(t[np.minimum(starts + 2 * chunk, len(t)) - 1] - t[starts]))
     return int(min(chunk + 2, 2 * (np.ceil(span / bucket) + 3)))
 
 
