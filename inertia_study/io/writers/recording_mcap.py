@@ -43,9 +43,10 @@ DISPLAY_CHUNK_SECONDS = 4.0  # the same in the display layout: about 1 MB of mes
 CHUNK_BYTES = 8 << 20  # uncompressed bytes per MCAP chunk, at most
 NS = 1_000_000_000
 # zstd level of the display layout, measured on its chunks here (ratio, MB/s on one thread): -3 1.69 at 700, -7 1.60
-# at 810, -4..-6 1.46-1.54 at 810-970, +3 8 % smaller than -3 at a quarter of the speed. -7: 15 % less compression
-# time (the writers share two CPUs with the study) for 5 % more file
-DISPLAY_ZSTD_LEVEL = -7
+# at 810, -4..-6 1.46-1.54 at 810-970, +3 8 % smaller than -3 at a quarter of the speed. -7's 15 % did not show in
+# the writers' CPU time inside analyze (0.57-0.76 s against 0.56-0.65 s for a quarter hour, within the noise of a
+# shared machine), so the smaller file wins
+DISPLAY_ZSTD_LEVEL = ZSTD_LEVEL
 
 
 def flat_elements(robot: Robot) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
