@@ -91,8 +91,8 @@ def trajectory_sha256(trajectory: Trajectory, path: Path | None) -> str:
     """SHA-256 of the trajectory file, or of its ``t`` and ``q`` arrays when it has none."""
     if path is not None and Path(path).is_file():
         return file_sha256(Path(path))
-    digest = hashlib.sha256(memoryview(np.ascontiguousarray(trajectory.t, dtype="<f8")).cast("B"))  # the bytes, not a copy
-    digest.update(memoryview(np.ascontiguousarray(trajectory.q, dtype="<f8")).cast("B"))
+    digest = hashlib.sha256(np.ascontiguousarray(trajectory.t, dtype="<f8").data.cast("B"))  # the bytes, not a copy
+    digest.update(np.ascontiguousarray(trajectory.q, dtype="<f8").data.cast("B"))
     return "arrays:" + digest.hexdigest()
 
 
