@@ -143,3 +143,4 @@ def test_series_accumulator_equals_the_numpy_route(chunks):
     same(got.peak, peak)
     same(got.argmax, where)
     same(got.rms, np.sqrt(sumsq / len(x)))
+

@@ -8,7 +8,7 @@ mechanical power at the motor shaft (positive while the motor drives).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,18 +82,20 @@ class SeriesAccumulator:
         return SeriesStats(peak=self.peak.copy(), argmax=self.argmax.copy(), rms=np.sqrt(self.sumsq / self.count))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _add_series(x, start, peak, argmax, sumsq):  # pragma: no cover - compiled
-    """:meth:`SeriesAccumulator.add` on a chunk ``x`` ``(k, n)``."""
+    """:meth:`SeriesAccumulator.add` on a chunk ``x`` ``(k, n)`` (selects, not branches: the loop over axes vectorises)."""
     k, n = x.shape
     squares = np.zeros(n)
     for t in range(k):
+        at = start + t
         for i in range(n):
             v = x[t, i]
             squares[i] += v * v
-            if abs(v) > peak[i]:
-                peak[i] = abs(v)
-                argmax[i] = start + t
+            a = abs(v)
+            better = a > peak[i]
+            peak[i] = a if better else peak[i]
+            argmax[i] = at if better else argmax[i]
     for i in range(n):
         sumsq[i] += squares[i]
 
@@ -158,7 +160,7 @@ class TorqueAccumulator:
         for name in PARTS:
             self.parts[name].add(samples, chunk.parts[name])
         self.speed.add(samples, chunk.motor_speed)
-        self.power.add(samples, chunk.motor * chunk.motor_speed)
+        self.power.add(samples, chunk.motor * chunk.motor_speed if chunk.power is None else chunk.power)
 
     def series(self) -> dict[str, SeriesAccumulator]:
         """Every series' accumulator by name: small, and without the model, so they travel between processes."""
@@ -200,15 +202,61 @@ class TorqueSink:
         self.trajectory = trajectory
         self.accumulator = TorqueAccumulator(self.model)
         self.consumers = tuple(consumers)
+        self._ready: tuple[int, TorqueChunk] | None = None  # the chunk computed with its H
+        self._into: Callable[[slice], tuple[np.ndarray, TorqueChunk]] | None = None
 
     def subscribe(self, consumer: ChunkConsumer) -> None:
         """Also hand each chunk's torques to ``consumer`` (``consumer(samples, chunk)``; the arrays are reused)."""
         self.consumers = (*self.consumers, consumer)
 
+    def write_into(self, buffers: Callable[[slice], tuple[np.ndarray, TorqueChunk]]) -> None:
+        """Compute each chunk's H and torques into ``buffers(samples)``'s arrays, on the one-pass route.
+
+        ``buffers(samples)`` gives ``(H, torques)`` arrays of at least the chunk's rows (a
+        writer's, which then need no copy), and may wait until one is free.
+        """
+        self._into = buffers
+
+    def inertia_chunks(self, samples: slice, *, method: str, chunk_size: int) -> Iterator[tuple[slice, np.ndarray]] | None:
+        """``(samples, H)`` of the range ``samples`` with this sink's torques computed in the same pass, or None.
+
+        With the default method (``crba-batched``) H and the RNEA torques come from one compiled
+        kernel (:meth:`~inertia_study.dynamics.torque.TorqueModel.compute_with_inertia`: the same
+        numbers as ``iter_inertia`` and :meth:`__call__`, sooner); the sink, called next with
+        each chunk, then finishes that chunk's torques instead of computing them again.
+        :func:`~inertia_study.analysis.statistics.inertia_chunks` takes this source when a sink offers one.
+        """
+        if method != DEFAULT_METHOD:
+            return None
+        return self._fused(samples, chunk_size)
+
+    def _fused(self, samples: slice, chunk_size: int) -> Iterator[tuple[slice, np.ndarray]]:
+        n = self.model.robot.n
+        start, stop = samples.start or 0, samples.stop
+        into = self._into
+        buffer = np.empty((min(chunk_size, max(stop - start, 1)), n, n)) if into is None else None
+        for a in range(start, stop, chunk_size):
+            chunk_samples = slice(a, min(a + chunk_size, stop))
+            k = chunk_samples.stop - a
+            out = None
+            if into is not None:
+                matrices, out = into(chunk_samples)
+                H = matrices[:k]
+            else:
+                assert buffer is not None
+                H = buffer[:k]
+            self._ready = (a, self.model.compute_with_inertia(chunk_samples, H, self.trajectory, out=out))
+            yield chunk_samples, H
+        self._ready = None
+
     def __call__(self, samples: slice, H: np.ndarray) -> None:
         """Take the chunk of H ``(k, n, n)`` of ``samples``."""
         with stage("torques"):
-            chunk = self.model.compute(samples, H, self.trajectory)
+            ready = self._ready
+            if ready is not None and ready[0] == samples.start:  # computed with H (inertia_chunks)
+                chunk = ready[1]
+            else:
+                chunk = self.model.compute(samples, H, self.trajectory)
             self.accumulator.add(samples, chunk)
         for consumer in self.consumers:
             consumer(samples, chunk)

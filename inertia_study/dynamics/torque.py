@@ -27,16 +27,19 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from inertia_study.dynamics.backends import DEFAULT_METHOD
+from inertia_study.dynamics.backends.batched import chain_structure, unrelated_pairs
 from inertia_study.dynamics.backends.chain import chain_from_model
 from inertia_study.dynamics.inertia import CHUNK_SIZE, iter_inertia
-from inertia_study.dynamics.rnea import bias_terms, joint_kinds
+from inertia_study.dynamics.rnea import bias_terms, inertia_and_bias_terms, joint_kinds
 from inertia_study.errors import InertiaStudyError, UnsupportedModel
 from inertia_study.model.frames import find_frame
 from inertia_study.model.robot import Robot
+from inertia_study.stages import stage
 from inertia_study.trajectory.trajectory import Trajectory
 
 PARTS = ("inertial_diagonal", "inertial_coupling", "coriolis", "gravity", "friction", "external")
@@ -133,6 +136,8 @@ class TorqueChunk:
         link: their sum, the torque each drive applies to its link.
         motor: the motor torque [N m] (gearbox efficiency applied).
         motor_speed: the motor speed [rad/s].
+        power: the motor's mechanical power ``tau_m w_m`` [W] (computed once for the
+            statistics and the recordings), or None where a chunk is built without it.
 
     """
 
@@ -140,6 +145,7 @@ class TorqueChunk:
     link: np.ndarray
     motor: np.ndarray
     motor_speed: np.ndarray = field(repr=False)
+    power: np.ndarray | None = field(default=None, repr=False)
 
 
 class TorqueModel:
@@ -167,6 +173,11 @@ class TorqueModel:
         self.friction = bool(drives.viscous.any() or drives.coulomb.any())
         self.lossless = bool(np.all(drives.efficiency == 1.0))
         self._buffers: dict[str, np.ndarray] = {}
+        self._unrelated: np.ndarray | None = None
+        self._structure: tuple[np.ndarray, np.ndarray] | None = None
+        from inertia_study.dynamics.backends.threads import configure_threads
+
+        configure_threads()  # the kernels' thread count, as make_backend sets it (the one-pass kernel needs no backend)
 
     def _buffer(self, name: str, k: int) -> np.ndarray:
         array = self._buffers.get(name)
@@ -176,14 +187,47 @@ class TorqueModel:
 
     def compute(self, samples: slice, H: np.ndarray, trajectory: Trajectory) -> TorqueChunk:
         """The torques of ``samples`` of ``trajectory``, given their H ``(k, n, n)`` (link side, rotors included)."""
+        return self._compute(samples, H, trajectory, with_inertia=False)
+
+    def compute_with_inertia(self, samples: slice, H: np.ndarray, trajectory: Trajectory,
+                             out: TorqueChunk | None = None) -> TorqueChunk:
+        """:meth:`compute`, H computed in the same compiled pass into ``H`` ``(k, n, n)``.
+
+        ``out``: arrays of at least ``k`` rows to fill (a writer's buffers, so nothing is
+        copied for it), instead of this model's own.
+
+        H is the batched CRBA's with the rotors (what :func:`~inertia_study.dynamics.inertia.iter_inertia`
+        gives with ``crba-batched``, the same numbers), and the torques are those of that H:
+        the kinematics' cosines and sines are taken once for both (:func:`~inertia_study.dynamics.rnea.inertia_and_bias_terms`).
+        """
+        return self._compute(samples, H, trajectory, with_inertia=True, out=out)
+
+    def _compute(self, samples: slice, H: np.ndarray, trajectory: Trajectory, *, with_inertia: bool,
+                 out: TorqueChunk | None = None) -> TorqueChunk:
         q, qd, qdd = trajectory.q[samples], trajectory.qd[samples], trajectory.qdd[samples]
         k = len(q)
-        parts = {name: self._buffer(name, k) for name in PARTS}
-        link = self._buffer("link", k)
+        if out is None or out.power is None:
+            power = self._buffer("power", k)
+        else:
+            power = out.power[:k]
+        if out is None:
+            parts = {name: self._buffer(name, k) for name in PARTS}
+            link, motor, speed = (self._buffer(name, k) for name in ("link", "motor", "motor_speed"))
+        else:
+            parts = {name: out.parts[name][:k] for name in PARTS}
+            link, motor, speed = out.link[:k], out.motor[:k], out.motor_speed[:k]
         kernel_out = {kernel: parts[name] for name, kernel in _KERNEL_PARTS.items()}
-        bias_terms(self.chain, q, qd, qdd, np.ascontiguousarray(H), gravity=self.gravity, wrench=self.loads.wrench,
-                   wrench_joint=self.wrench_joint, wrench_point=self.wrench_point, out={**kernel_out, "total": link},
-                   kinds=self.kinds)
+        loads: dict[str, Any] = {"gravity": self.gravity, "wrench": self.loads.wrench, "wrench_joint": self.wrench_joint,
+                 "wrench_point": self.wrench_point, "out": {**kernel_out, "total": link}, "kinds": self.kinds}
+        if with_inertia:
+            if self._unrelated is None:
+                self._unrelated = unrelated_pairs(self.chain.parent)
+                self._structure = chain_structure(self.chain)
+            with stage("H"):
+                inertia_and_bias_terms(self.chain, q, qd, qdd, reflected=self.robot.drives.reflected_inertia, H=H,
+                                       unrelated=self._unrelated, structure=self._structure, **loads)
+        else:
+            bias_terms(self.chain, q, qd, qdd, np.ascontiguousarray(H), **loads)
         drives = self.robot.drives
         friction = parts["friction"]
         if self.friction:
@@ -191,15 +235,14 @@ class TorqueModel:
             link += friction
         else:
             friction.fill(0.0)
-        motor = self._buffer("motor", k)
         if self.lossless:
-            np.copyto(motor, drives.motor_torque(link))
+            drives.motor_torque(link, out=motor)
         else:  # the rotors and the motor friction act before the gearbox
             motor_side = drives.reflected_inertia * qdd + friction
             np.copyto(motor, drives.motor_side_torque(link - motor_side, motor_side, qd))
-        speed = self._buffer("motor_speed", k)
-        np.copyto(speed, drives.motor_speed(qd))
-        return TorqueChunk(parts=parts, link=link, motor=motor, motor_speed=speed)
+        drives.motor_speed(qd, out=speed)
+        np.multiply(motor, speed, out=power)
+        return TorqueChunk(parts=parts, link=link, motor=motor, motor_speed=speed, power=power)
 
 
 def iter_torques(

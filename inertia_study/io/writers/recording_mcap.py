@@ -22,7 +22,8 @@ from inertia_study.errors import OutputError
 from inertia_study.io.codecs.jointstate_cdr import JOINT_STATE, JOINT_STATE_DEFINITION
 from inertia_study.io.codecs.mcap_bulk import ZSTD_LEVEL, BulkMcapWriter
 from inertia_study.io.codecs.mcap_records import METADATA_NAME, filled, first_record, sample_records
-from inertia_study.io.writers.outputs import AtomicOutput, write_error
+from inertia_study.io.codecs.record_fill import fill_messages
+from inertia_study.io.writers.outputs import AtomicOutput, WriteBehind, write_error
 from inertia_study.io.writers.recording_topics import (
     TOPIC_COUPLING,
     TOPIC_EFFECTIVE_INERTIA,
@@ -41,7 +42,11 @@ CHUNK_SECONDS = 1.0  # trajectory time per MCAP chunk, at most
 DISPLAY_CHUNK_SECONDS = 4.0  # the same in the display layout: about 1 MB of messages, a quarter of the calls
 CHUNK_BYTES = 8 << 20  # uncompressed bytes per MCAP chunk, at most
 NS = 1_000_000_000
-DISPLAY_ZSTD_LEVEL = ZSTD_LEVEL  # level 3 is 8 % smaller but 4x slower (1 us a sample here): the bottleneck
+# zstd level of the display layout, measured on its chunks here (ratio, MB/s on one thread): -3 1.69 at 700, -7 1.60
+# at 810, -4..-6 1.46-1.54 at 810-970, +3 8 % smaller than -3 at a quarter of the speed. -7's 15 % did not show in
+# the writers' CPU time inside analyze (0.57-0.76 s against 0.56-0.65 s for a quarter hour, within the noise of a
+# shared machine), so the smaller file wins
+DISPLAY_ZSTD_LEVEL = ZSTD_LEVEL
 
 
 def flat_elements(robot: Robot) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
@@ -73,8 +78,17 @@ def time_metadata(origin_ns: int, offset: float) -> dict[str, str]:
 
 
 def envelope_capacity(t: np.ndarray, chunk: int, bucket: float) -> int:
-    """The most envelope points one study chunk of ``chunk`` samples can complete (two per bucket it touches)."""
-    span = float(np.max(t[chunk - 1:] - t[: len(t) - chunk + 1])) if len(t) > chunk else float(t[-1] - t[0])
+    """At least the most envelope points one study chunk of ``chunk`` samples can complete (two per bucket it touches).
+
+    Any ``chunk`` consecutive samples lie within two consecutive blocks of ``chunk`` samples
+    from the start, so the longest span of two blocks bounds their span (one pass over the
+    block edges, not over every window of a long trajectory).
+    """
+    if len(t) <= chunk:
+        span = float(t[-1] - t[0])
+    else:
+        starts = np.arange(0, len(t), chunk)
+        span = float(np.max(t[np.minimum(starts + 2 * chunk, len(t)) - 1] - t[starts]))
     return int(min(chunk + 2, 2 * (np.ceil(span / bucket) + 3)))
 
 
@@ -104,7 +118,7 @@ class _RecordingFile:
         self.path = Path(path)
         self._output = AtomicOutput(self.path)
         try:
-            self._writer = BulkMcapWriter(self._output.stream, level=level)
+            self._writer = BulkMcapWriter(WriteBehind(self._output.stream), level=level)
         except BaseException:
             self._output.abort()
             raise
@@ -311,6 +325,7 @@ class DisplayMcapRecording(_RecordingFile):
         self._max_samples = max(1, CHUNK_BYTES // self._full_records.size)
         self._link = flat_elements(robot)["link"][0]
         self._frames = {frame: frame_elements(robot.n, frame) for frame in FRAMES}
+        self._arange = np.arange(0, dtype=np.int64)
 
     def layout_metadata(self) -> dict[str, str]:
         """What is stored at which rate, and how to get every frame back at full rate."""
@@ -362,13 +377,9 @@ class DisplayMcapRecording(_RecordingFile):
         full, shown = self._buffers[self._turn]
         point_ns = self._times(points.t)
         if len(points):
-            columns = {"log_time": point_ns, "publish_time": point_ns}
-            sequence = self._points_written + np.arange(len(points))
             for number, values in enumerate(self.shown_values(points)):
-                for name, column in columns.items():
-                    shown[f"{number}.{name}"][: len(points)] = column
-                shown[f"{number}.sequence"][: len(points)] = sequence & 0xFFFFFFFF
-                shown[f"{number}.data"][: len(points)] = values
+                fill_messages(shown[: len(points)], prefix=f"{number}.", ns=point_ns, first_sequence=self._points_written,
+                              values=values)
             self._points_written += len(points)
         if H is None:  # the last bucket alone
             if len(points):
@@ -379,7 +390,7 @@ class DisplayMcapRecording(_RecordingFile):
         if ns[0] <= self._last_ns or np.any(np.diff(ns) <= 0):
             raise OutputError(f"{self.path}: sample times closer than 1 ns cannot be recorded")
         self._last_ns = int(ns[-1])
-        flat = H.reshape(len(H), -1)[:, self._link]
+        flat = H.reshape(len(H), -1)
         t = self.trajectory.t[samples]
         bounds = chunk_bounds(t, float(self.trajectory.t[0]), self._max_samples, DISPLAY_CHUNK_SECONDS)
         ends = np.searchsorted(point_ns, [ns[b - 1] for _, b in bounds], side="right")
@@ -387,10 +398,8 @@ class DisplayMcapRecording(_RecordingFile):
         done = 0
         for (a, b), end in zip(bounds, ends, strict=True):
             rows = full[a:b]
-            rows["0.log_time"] = ns[a:b]
-            rows["0.publish_time"] = ns[a:b]
-            rows["0.sequence"] = np.arange(samples.start + a, samples.start + b) & 0xFFFFFFFF
-            rows["0.data"] = flat[a:b]
+            fill_messages(rows, prefix="0.", ns=ns[a:b], first_sequence=samples.start + a, values=flat[a:b],
+                          columns=self._link)
             self._futures[self._turn].append(self._queue_chunk(rows, ns[a:b], shown[done:end], point_ns[done:end]))
             done = max(done, int(end))
         self._turn = 1 - self._turn
@@ -399,17 +408,24 @@ class DisplayMcapRecording(_RecordingFile):
         """Queue one MCAP chunk: the full-rate records, then the envelope points."""
         offsets, times = {}, {}
         size = self._full_records.size
+        steps = self._steps(max(len(rows), len(shown)))
         for channel, start in zip(self._full_channels, self._full_records.starts, strict=True):
             if len(rows):
-                offsets[channel] = np.arange(len(rows), dtype=np.int64) * size + start
+                offsets[channel] = steps[: len(rows)] * size + start
                 times[channel] = ns
         base = len(rows) * size
         for channel, start in zip(self._shown_channels, self._shown_records.starts, strict=True):
             if len(shown):
-                offsets[channel] = base + np.arange(len(shown), dtype=np.int64) * self._shown_records.size + start
+                offsets[channel] = steps[: len(shown)] * self._shown_records.size + (base + start)
                 times[channel] = shown_ns
         parts = [part.view(np.uint8) for part in (rows, shown) if len(part)]
         return self._writer.add_chunk(parts, times, offsets)
+
+    def _steps(self, count: int) -> np.ndarray:
+        """``0, 1, ..., count - 1`` (int64), kept between chunks."""
+        if len(self._arange) < count:
+            self._arange = np.arange(count, dtype=np.int64)
+        return self._arange[:count]
 
     def _write_last(self) -> None:
         """The last bucket of the envelopes."""

@@ -11,6 +11,7 @@ import contextvars
 import hashlib
 import json
 import queue
+import sys
 import threading
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -25,14 +26,45 @@ from inertia_study.trajectory.trajectory import Trajectory
 from inertia_study.version import __version__
 
 PROGRAM_SUFFIXES = (".yaml", ".yml")  # trajectory files that are motion programs (attached)
+BUFFERS = 3  # chunks in flight: one the study fills (in place, see WriterThread.buffers), two for the writers
 MEDIA_TYPES = {".urdf": "application/xml", ".xml": "application/xml", ".mjcf": "application/xml",
                ".yaml": "application/yaml", ".yml": "application/yaml", ".csv": "text/csv"}
 
 
+def preload_rerun() -> None:
+    """Start importing rerun on a thread of its own, once.
+
+    About 0.3 s of start-up here, which then overlaps the work done before the ``.rrd``
+    recording opens (reading, hashing the trajectory). An import that fails is left for the recording's own ``import rerun`` to report.
+    """
+    global _preloading
+    if _preloading or "rerun" in sys.modules:
+        return
+    _preloading = True
+
+    def load() -> None:
+        try:
+            import rerun  # noqa: F401
+            import rerun.blueprint  # noqa: F401
+        except Exception:  # noqa: BLE001, S110 (raised again where rerun is used)
+            pass
+
+    threading.Thread(target=load, name="rerun-import", daemon=True).start()
+
+
+_preloading = False
+
+
 def check_recordings(*, mcap: Path | None, rrd: Path | None, inputs: Sequence[Path | str | None],
                      force: bool) -> None:
-    """Raise :class:`~inertia_study.errors.OutputError` for any output that cannot be written."""
+    """Raise :class:`~inertia_study.errors.OutputError` for any output that cannot be written.
+
+    With ``rrd``, rerun starts loading meanwhile (:func:`preload_rerun`).
+    """
     from inertia_study.io.writers.foxglove_layout import layout_path
+
+    if rrd is not None:
+        preload_rerun()
 
     outputs = [p for p in (mcap, rrd) if p is not None]
     if mcap is not None:
@@ -59,8 +91,8 @@ def trajectory_sha256(trajectory: Trajectory, path: Path | None) -> str:
     """SHA-256 of the trajectory file, or of its ``t`` and ``q`` arrays when it has none."""
     if path is not None and Path(path).is_file():
         return file_sha256(Path(path))
-    digest = hashlib.sha256(np.ascontiguousarray(trajectory.t, dtype="<f8").tobytes())
-    digest.update(np.ascontiguousarray(trajectory.q, dtype="<f8").tobytes())
+    digest = hashlib.sha256(np.ascontiguousarray(trajectory.t, dtype="<f8").data.cast("B"))  # the bytes, not a copy
+    digest.update(np.ascontiguousarray(trajectory.q, dtype="<f8").data.cast("B"))
     return "arrays:" + digest.hexdigest()
 
 
@@ -138,10 +170,11 @@ class WriterThread:
 
     A study sink (``(samples, H)``), and with torques a consumer of the
     :class:`~inertia_study.analysis.torques.TorqueSink` (:meth:`torques`, called before the
-    sink for the same chunk): each chunk's H and torques are copied into one of two buffers
-    and handed to the thread, which feeds the :class:`RecordedSeries` and every writer in
-    order; the study computes the next chunk meanwhile (the kernels release the GIL). The
-    study waits when both buffers are in use. The first error of a writer is raised by the
+    sink for the same chunk): each chunk's H and torques are in one of :data:`BUFFERS`
+    buffers, computed there by the study's one-pass kernel (:meth:`buffers`) or copied, and
+    handed to the thread, which feeds the :class:`RecordedSeries` and every writer in order;
+    the study computes the next chunk meanwhile (the kernels release the GIL). The study
+    waits when every buffer is in use. The first error of a writer is raised by the
     next call or by :meth:`finish`, unchanged (an :class:`~inertia_study.errors.OutputError`
     stays one). The thread runs in a copy of the caller's context, so ``analyze --profile``
     sees its stages.
@@ -154,11 +187,12 @@ class WriterThread:
         self.series = series
         n = robot.n
         self._free: queue.Queue = queue.Queue()
-        for _ in range(2):
+        for _ in range(BUFFERS):
             torques = None
             if series.torques:
                 torques = TorqueChunk(parts={name: np.empty((chunk_size, n)) for name in PARTS}, link=np.empty((chunk_size, n)),
-                                      motor=np.empty((chunk_size, n)), motor_speed=np.empty((chunk_size, n)))
+                                      motor=np.empty((chunk_size, n)), motor_speed=np.empty((chunk_size, n)),
+                                      power=np.empty((chunk_size, n)))
             self._free.put((np.empty((chunk_size, n, n)), torques))
         self._jobs: queue.Queue = queue.Queue()
         self._held: tuple[int, tuple] | None = None  # the buffers of the chunk being handed over
@@ -174,19 +208,34 @@ class WriterThread:
             self._held = (samples.start, self._free.get())  # waits while the thread has both
         return self._held[1]
 
+    def buffers(self, samples: slice) -> tuple:
+        """``(H, torques)``: the arrays the chunk ``samples`` is handed over in; waits while the thread has both.
+
+        Given to :meth:`~inertia_study.analysis.torques.TorqueSink.write_into`, the study
+        computes into them and nothing is copied.
+        """
+        return self._buffers(samples)
+
     def torques(self, samples: slice, chunk) -> None:
-        """Copy the chunk's torques (a ``TorqueSink`` consumer)."""
+        """Copy the chunk's torques (a ``TorqueSink`` consumer), unless they were computed in place."""
         _, torques = self._buffers(samples)
         k = len(chunk.link)
+        if shares(chunk.link, torques.link):
+            return
         for name, values in chunk.parts.items():
             np.copyto(torques.parts[name][:k], values)
         for name in ("link", "motor", "motor_speed"):
             np.copyto(getattr(torques, name)[:k], getattr(chunk, name))
+        if chunk.power is None:
+            np.multiply(chunk.motor, chunk.motor_speed, out=torques.power[:k])
+        else:
+            np.copyto(torques.power[:k], chunk.power)
 
     def __call__(self, samples: slice, H: np.ndarray) -> None:
-        """Copy the chunk's H and hand the chunk to the thread."""
+        """Copy the chunk's H (unless computed in place) and hand the chunk to the thread."""
         matrices, torques = self._buffers(samples)
-        np.copyto(matrices[: len(H)], H)
+        if not shares(H, matrices):
+            np.copyto(matrices[: len(H)], H)
         self._held = None
         self._jobs.put((samples, matrices, torques))
 
@@ -204,7 +253,7 @@ class WriterThread:
                     if torques is not None:
                         self.series.add_torques(samples, TorqueChunk(
                             parts={name: values[:k] for name, values in torques.parts.items()}, link=torques.link[:k],
-                            motor=torques.motor[:k], motor_speed=torques.motor_speed[:k]))
+                            motor=torques.motor[:k], motor_speed=torques.motor_speed[:k], power=torques.power[:k]))
                     for writer in self.writers:
                         writer(samples, matrices[:k])
             except BaseException as err:  # noqa: BLE001 (raised again on the study's thread)
@@ -223,6 +272,11 @@ class WriterThread:
         if self._thread.is_alive():
             self._jobs.put(None)
             self._thread.join()
+
+
+def shares(view: np.ndarray, buffer: np.ndarray) -> bool:
+    """True when ``view`` is the first rows of ``buffer`` (computed in place, nothing to copy)."""
+    return view is buffer or view.base is buffer
 
 
 @contextmanager
@@ -266,6 +320,7 @@ def open_recordings(robot: Robot, trajectory: Trajectory, *, mcap: Path | None =
         thread = WriterThread(sinks, series, robot, min(chunk_size, trajectory.samples))
         if torques is not None:
             torques.subscribe(thread.torques)
+            torques.write_into(thread.buffers)  # the one-pass route computes into the thread's buffers
         yield [thread]
         thread.finish()
         for sink in list(sinks):
