@@ -198,8 +198,12 @@ def main() -> None:
     print(f"ratio wall / (reference sum / cores): {b['wall'] / ideal:.3f} (tasks only), "
           f"{b['run'] / ideal:.3f} (with hashing and the cluster start), {b['whole'] / ideal:.3f} (the whole command: "
           f"robot, inputs, hashing, cluster, tasks, outputs); target <= 1.2")
-    print(f"ratio wall / (sum of the batch's own task times / cores): {b['wall'] / (sum(b['seconds']) / cores):.3f} "
-          f"(Dask's scheduling overhead alone)")
+    own = sum(b["seconds"]) / cores
+    print(f"ratio wall / (sum of the batch's own task times / cores): {b['wall'] / own:.3f} (tasks only: Dask's "
+          f"scheduling overhead alone), {b['run'] / own:.3f} (with hashing and the cluster start), {b['whole'] / own:.3f} "
+          f"(the whole command)")
+    print(f"  the tasks side by side took {sum(b['seconds']) / sum(reference):.3f} x their time one at a time (the pool's: "
+          f"{sum(pool_seconds) / sum(reference):.3f} x): what {cores} tasks at once cost each other on these cores")
     print(f"ratio wall / process pool wall: {b['wall'] / pool_wall:.3f} (the same tasks without Dask, same cores)")
     for worker in sorted(b["workers"]):
         print(f"  worker {worker}: {b['workers'][worker]} recordings, peak RSS {b['rss_first'][worker] / 2**20:.0f} MB "
