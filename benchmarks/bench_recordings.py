@@ -172,6 +172,8 @@ def main() -> None:
     if args.one:
         print(json.dumps(run_variant(args.one, args.hours, args.rate, args.out)))
         return
+    if args.out is not None:
+        Path(args.out).mkdir(parents=True, exist_ok=True)  # the files go into a fresh folder inside it
     with tempfile.TemporaryDirectory(dir=args.out) as folder:
         print(f"UR5, {int(args.hours * 3600 * args.rate)} samples ({args.hours:g} h at {args.rate:g} Hz), "
               f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f}; files in {folder}")

@@ -143,6 +143,45 @@ def test_workers_forked_only_from_a_process_without_threads():
     assert done.stdout.split() == ["spawn"], done.stderr
 
 
+@pytest.mark.slow  # a fresh process starts a LocalCluster: about 4 s
+def test_forked_worker_compiles_after_its_threads_started():
+    """A forked worker may compile kernels its cache lacks after its thread pool started (a first run).
+
+    Numba reads NUMBA_NUM_THREADS again when it compiles and refuses a value that differs from
+    its running pool's; the nanny puts its environment into the batch process itself, so none
+    of it may change that variable.
+    """
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    code = ("def task():\n"
+            "    import numpy as np\n"
+            "    from numba import njit, prange\n"
+            "    def make():\n"
+            "        @njit(parallel=True)\n"
+            "        def total(x):\n"
+            "            s = 0.0\n"
+            "            for i in prange(len(x)):\n"
+            "                s += x[i]\n"
+            "            return s\n"
+            "        return total\n"
+            "    first = make()(np.ones(8))\n"  # the worker's thread pool starts
+            "    return first + make()(np.ones(8))\n"  # a second compilation reads the environment again
+            "if __name__ == '__main__':\n"
+            "    from inertia_study.io.fleet.cluster import dask_client, start_method\n"
+            "    import os\n"
+            "    method = start_method()\n"
+            "    with dask_client(workers=os.cpu_count() or 1) as client:\n"
+            "        print(method, client.submit(task).result(), os.environ.get('NUMBA_NUM_THREADS'))\n")
+    done = subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(ROOT)},
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    method = "fork" if sys.platform.startswith("linux") else "spawn"
+    assert done.stdout.split() == [method, "16.0", str(os.environ.get("NUMBA_NUM_THREADS"))]
+
+
 def test_empty_folder(tmp_path):
     (tmp_path / "empty").mkdir()
     assert_one_line_error(run("batch", tmp_path / "empty", "--robot", ROBOT, "-o", tmp_path / "out"),

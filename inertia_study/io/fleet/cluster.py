@@ -23,7 +23,7 @@ WORKERS_TIMEOUT = 60.0  # [s] to wait for the workers asked for on an existing c
 # health check every 20 ms (``admin.tick``) kept an idle 2-worker cluster at 10 % of a core
 # (scheduler, nannies and workers together), 3.6 % at 1 s.
 LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s"}
-UNSET_ENVIRON = ("MALLOC_TRIM_THRESHOLD_",)
+UNSET_ENVIRON = ("MALLOC_TRIM_THRESHOLD_", "NUMBA_NUM_THREADS")
 
 
 def start_method() -> str:
@@ -56,20 +56,19 @@ def fork_safe() -> bool:
     return threading.active_count() == 1 and not numba_threads and "rerun" not in sys.modules
 
 
-def spawn_environ(workers: int) -> dict:
+def spawn_environ() -> dict:
     """The environment a nanny gives its worker, less what slows the study's tasks.
 
-    With at least as many single-threaded workers as cores, each worker's compiled kernels
-    get one thread (``NUMBA_NUM_THREADS=1``): the workers are the parallelism, and a kernel
-    pool of idle threads per worker only competes for the cores.
+    Not ``NUMBA_NUM_THREADS``: a nanny sets these variables in *this* process before it starts
+    a worker, and numba refuses a value that differs from its thread pool's once the pool is
+    running, in this process or in a worker forked from it (where numba reads the variable
+    again when it compiles a kernel the cache lacks). Each task sets its kernels to one thread
+    instead (:func:`~inertia_study.io.fleet.tasks.one_thread`).
     """
     import dask
 
     environ = dask.config.get("distributed.nanny.pre-spawn-environ", default={}) or {}
-    environ = {key: value for key, value in environ.items() if key not in UNSET_ENVIRON}
-    if workers >= machine_cores():
-        environ["NUMBA_NUM_THREADS"] = "1"
-    return environ
+    return {key: value for key, value in environ.items() if key not in UNSET_ENVIRON}
 
 
 class ClusterError(InertiaStudyError, ConnectionError):
@@ -119,7 +118,7 @@ def dask_client(scheduler: str | None = None, *, workers: int | None = None,
             raise ClusterError(f"cannot reach the Dask scheduler at {scheduler!r} within {timeout:g} s ({text})") from None
     else:
         count = workers or machine_cores()
-        with dask.config.set(LOCAL_WORKER_CONFIG | {"distributed.nanny.pre-spawn-environ": spawn_environ(count),
+        with dask.config.set(LOCAL_WORKER_CONFIG | {"distributed.nanny.pre-spawn-environ": spawn_environ(),
                                                     "distributed.worker.multiprocessing-method": start_method()}):
             cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=logging.ERROR)
