@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import socket
+import textwrap
 import time
 
 import numpy as np
@@ -17,6 +18,13 @@ from inertia_study.io.fleet.cache import ResultCache
 from inertia_study.io.fleet.inputs import BatchInputError, find_recordings
 from inertia_study.io.readers.robots import load_robot
 from inertia_study.io.writers.trajectory_csv import write_csv_trajectory
+
+PARALLEL_SUM = ("@njit(parallel=True)\n"  # a numba kernel that starts numba's thread pool
+                "def total(x):\n"
+                "    s = 0.0\n"
+                "    for i in prange(len(x)):\n"
+                "        s += x[i]\n"
+                "    return s\n")
 
 
 @pytest.fixture(scope="module")
@@ -122,12 +130,7 @@ def test_workers_forked_only_from_a_process_without_threads():
             "from numba import njit, prange\n"
             "from inertia_study.io.fleet.cluster import start_method\n"
             "print(start_method())\n"
-            "@njit(parallel=True)\n"
-            "def total(x):\n"
-            "    s = 0.0\n"
-            "    for i in prange(len(x)):\n"
-            "        s += x[i]\n"
-            "    return s\n"
+            + PARALLEL_SUM +
             "total(np.ones(4))\n"
             "print(start_method())\n")
     done = subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(ROOT)},
@@ -160,12 +163,7 @@ def test_forked_worker_compiles_after_its_threads_started():
             "    import numpy as np\n"
             "    from numba import njit, prange\n"
             "    def make():\n"
-            "        @njit(parallel=True)\n"
-            "        def total(x):\n"
-            "            s = 0.0\n"
-            "            for i in prange(len(x)):\n"
-            "                s += x[i]\n"
-            "            return s\n"
+            + textwrap.indent(PARALLEL_SUM, "        ") +
             "        return total\n"
             "    first = make()(np.ones(8))\n"  # the worker's thread pool starts
             "    return first + make()(np.ones(8))\n"  # a second compilation reads the environment again

@@ -32,6 +32,7 @@ from inertia_study.dynamics.backends.batched import (
     axis_rotation_cs,
     chain_structure,
     crba_sample,
+    crba_scratch,
     sincos,
     unrelated_pairs,
 )
@@ -95,17 +96,7 @@ def _rnea_batch(parent, kinds, axis, prot, ptra, mass, lever, inertia, q, qd, qd
     T = q.shape[0]
     blocks = (T + BLOCK - 1) // BLOCK
     for b in prange(blocks):
-        R = np.zeros((n + 1, 3, 3))  # the CRBA's scratch (backends/batched.py)
-        Pw = np.zeros((n + 1, 3))
-        R[0, 0, 0] = 1.0
-        R[0, 1, 1] = 1.0
-        R[0, 2, 2] = 1.0
-        Sv = np.empty((n, 3))
-        Sw = np.empty((n, 3))
-        M = np.empty(n)
-        Hm = np.empty((n, 3))
-        Ib = np.empty((n, 3, 3))
-        A = np.empty((3, 3))
+        R, Pw, Sv, Sw, M, Hm, Ib, A = crba_scratch(n)  # the CRBA's scratch (backends/batched.py)
         no_lever = np.zeros(3)
         no_inertia = np.zeros((3, 3))
         W = np.zeros((n + 1, 3))  # angular velocity of joint j's frame at j + 1, in that frame; 0 is the base

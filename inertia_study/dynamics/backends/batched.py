@@ -100,6 +100,21 @@ def axis_rotation_cs(u, c, s, out):
     out[2, 2] = c + k * z * z
 
 
+@njit(cache=True, inline="always")
+def crba_scratch(n):
+    """The scratch of :func:`crba_sample` for ``n`` joints, allocated once per block of samples (compiled).
+
+    ``R``, ``P``: world pose of joint j at j + 1, index 0 the base (identity, origin); then
+    ``Sv``, ``Sw``, ``M``, ``Hm``, ``Ib``, ``A``.
+    """
+    R = np.zeros((n + 1, 3, 3))
+    P = np.zeros((n + 1, 3))
+    R[0, 0, 0] = 1.0
+    R[0, 1, 1] = 1.0
+    R[0, 2, 2] = 1.0
+    return R, P, np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((3, 3))
+
+
 @njit(cache=True, parallel=True, nogil=True)
 def _crba_batch(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrelated, q, out,
                 base_mass, base_lever, base_inertia, floating, perm, along):
@@ -107,17 +122,7 @@ def _crba_batch(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrel
     T = q.shape[0]
     blocks = (T + BLOCK - 1) // BLOCK
     for b in prange(blocks):
-        R = np.zeros((n + 1, 3, 3))  # world pose of joint j at j + 1; index 0 is the base
-        P = np.zeros((n + 1, 3))
-        R[0, 0, 0] = 1.0
-        R[0, 1, 1] = 1.0
-        R[0, 2, 2] = 1.0
-        Sv = np.empty((n, 3))
-        Sw = np.empty((n, 3))
-        M = np.empty(n)
-        Hm = np.empty((n, 3))
-        Ib = np.empty((n, 3, 3))
-        A = np.empty((3, 3))
+        R, P, Sv, Sw, M, Hm, Ib, A = crba_scratch(n)
         Qr = np.empty((n, 3, 3))
         for t in range(b * BLOCK, min(T, (b + 1) * BLOCK)):
             for j in range(n):
