@@ -163,8 +163,10 @@ def run_until(folder, pattern: str, size: int, timeout: float = 120.0):
     deadline = time.monotonic() + timeout
     try:
         while time.monotonic() < deadline and child.poll() is None:
-            # both recordings under way (the .rrd partial appears after the MCAP one on a loaded machine)
-            if any(p.stat().st_size >= size for p in folder.glob(pattern)) and any(folder.glob(".run.rrd.*.partial")):
+            # both recordings under way: the .rrd partial has rerun's first bytes (its stream opens on a thread of
+            # its own while the study starts, so on a loaded machine it can lag the MCAP file)
+            if any(p.stat().st_size >= size for p in folder.glob(pattern)) and any(
+                    p.stat().st_size > 0 for p in folder.glob(".run.rrd.*.partial")):
                 break
             time.sleep(0.02)
     finally:

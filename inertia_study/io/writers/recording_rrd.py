@@ -36,6 +36,7 @@ gets its final name only when complete.
 
 from __future__ import annotations
 
+import contextvars
 import os
 import threading
 import time
@@ -147,8 +148,6 @@ class RrdRecording:
     def __init__(self, path: Path, robot: Robot, trajectory: Trajectory, *, frames: Sequence[str] = ("motor",),
                  properties: dict[str, str] | None = None, series: RecordedSeries | None = None,
                  lossless: bool = True) -> None:
-        import rerun as rr
-
         self.path = Path(path)
         self.robot = robot
         self.trajectory = trajectory
@@ -172,20 +171,45 @@ class RrdRecording:
         self._collected_points: list = []  # display layout: what the chunks since the last send gave
         self._collected_shown: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._output = AtomicOutput(self.path)
-        read_fd, write_fd = os.pipe()
-        self._pump = _Pump(read_fd, WriteBehind(self._output.stream))
-        self._pump.start()
-        self.rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"inertia-study-{os.getpid()}-{id(self):x}")
+        self._pump: _Pump | None = None
+        self.rec = None
+        self._open_error: BaseException | None = None
+        self._opener = threading.Thread(target=contextvars.copy_context().run, args=(self._open, properties or {}),
+                                        name="rrd-open", daemon=True)
+        self._opener.start()
+
+    def _open(self, properties: dict[str, str]) -> None:
+        """Start the rerun stream into the partial file and send the static content (on the ``rrd-open`` thread).
+
+        Importing rerun, drawing the robot (its meshes) and the static entities take about
+        half a second; the study runs meanwhile, and the display layout keeps what the first
+        chunks give (:meth:`_collect`) until the stream is open.
+        """
         try:
+            import rerun as rr
+
+            read_fd, write_fd = os.pipe()
+            self._pump = _Pump(read_fd, WriteBehind(self._output.stream))
+            self._pump.start()
+            self.rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"inertia-study-{os.getpid()}-{id(self):x}")
             try:
                 self.rec.save(f"/dev/fd/{write_fd}")
             finally:
                 os.close(write_fd)  # rerun holds its own descriptor; closing it ends the pipe
-            self.drawing = robot_drawing(robot, self.colors)
-            self._log_static(properties or {})
-        except BaseException:
-            self.abort()
-            raise
+            self.drawing = robot_drawing(self.robot, self.colors)
+            self._log_static(properties)
+        except BaseException as err:  # noqa: BLE001 (raised by the next call, finish or abort's caller)
+            self._open_error = err
+
+    def _opened(self, *, wait: bool) -> bool:
+        """Whether the stream is open (``wait``: until it is); an error of :meth:`_open` is raised here."""
+        if wait:
+            self._opener.join()
+        elif self._opener.is_alive():
+            return False
+        if self._open_error is not None:
+            raise self._open_error
+        return True
 
     # -- static content -------------------------------------------------------------------
 
@@ -239,7 +263,7 @@ class RrdRecording:
         The display layout collects the chunks' envelope points and display samples and sends
         them every :data:`FLUSH_SAMPLES` samples (fewer, longer columns: rerun's cost is per call).
         """
-        if self._pump.error is not None:
+        if self._opened(wait=self.lossless) and self._pump.error is not None:
             raise write_error(self.path, self._pump.error)
         points = self.series.points(samples, H)  # computed once for both writers ("envelopes")
         with stage("rrd encode"):
@@ -251,7 +275,7 @@ class RrdRecording:
                 t, speed, torque = self.series.operating_points(samples)
                 self._operating.append((t.copy(), speed.copy(), torque.copy()))
         self._unflushed += samples.stop - samples.start
-        if self._unflushed >= FLUSH_SAMPLES:
+        if self._unflushed >= FLUSH_SAMPLES and self._opened(wait=False):  # else kept until the stream is open
             self._send_collected()
             with stage("rrd write"):
                 self.rec.flush()  # blocks until written to the pipe, i.e. until the disk takes it
@@ -480,6 +504,8 @@ class RrdRecording:
         """Send the blueprint and close the stream (the file keeps its partial name until :meth:`commit`)."""
         import rerun as rr
 
+        self._opened(wait=True)
+        assert self.rec is not None and self._pump is not None
         try:
             self._send_collected()
             self._send_points(self.series.finish())
@@ -507,10 +533,13 @@ class RrdRecording:
 
     def abort(self) -> None:
         """Close the stream and remove the partial file."""
+        self._opener.join()
         try:
-            self.rec.disconnect()
+            if self.rec is not None:
+                self.rec.disconnect()
         finally:
-            self._pump.join(timeout=30)
+            if self._pump is not None:
+                self._pump.join(timeout=30)
             self._output.abort()
 
 
