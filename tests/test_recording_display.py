@@ -58,13 +58,21 @@ def recorded(request, tmp_path_factory):
     from inertia_study.io.readers.robots import load_robot
     from inertia_study.io.writers.recordings import open_recordings
 
+    from inertia_study.io.writers import recording_rrd
+
     folder = tmp_path_factory.mktemp(f"display-{request.param}")
     robot = load_robot(request.param)
     motion = fast(robot)
     mcap, rrd = folder / "run.mcap", folder / "run.rrd"
-    with open_recordings(robot, motion, mcap=mcap, rrd=rrd, frame="paper", metadata={"case": "display"},
-                         chunk_size=300, time_origin_ns=ORIGIN) as sinks:
-        study_inertia(robot, motion, sinks=sinks, chunk_size=300)
+    every = recording_rrd.DISPLAY_FLUSH_SAMPLES
+    if request.param == "puma560":  # the .rrd sent in several parts, as a long trajectory is
+        recording_rrd.DISPLAY_FLUSH_SAMPLES = 700
+    try:
+        with open_recordings(robot, motion, mcap=mcap, rrd=rrd, frame="paper", metadata={"case": "display"},
+                             chunk_size=300, time_origin_ns=ORIGIN) as sinks:
+            study_inertia(robot, motion, sinks=sinks, chunk_size=300)
+    finally:
+        recording_rrd.DISPLAY_FLUSH_SAMPLES = every
     return robot, motion, mcap, rrd, read(mcap)
 
 

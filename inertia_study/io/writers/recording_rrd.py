@@ -90,6 +90,7 @@ AXIS_COLORS = np.array([
 ], dtype=np.uint8)
 PIPE_READ = 1 << 20
 FLUSH_SAMPLES = 65536  # wait for rerun to write out every this many samples: its queues have no bound
+DISPLAY_FLUSH_SAMPLES = 262144  # the same for the display layout, whose points are about 1/50 of the samples
 
 
 def axis_colors(n: int) -> np.ndarray:
@@ -261,7 +262,8 @@ class RrdRecording:
         """Send the chunk ``samples`` with its link-frame matrices ``H`` ``(k, n, n)``.
 
         The display layout collects the chunks' envelope points and display samples and sends
-        them every :data:`FLUSH_SAMPLES` samples (fewer, longer columns: rerun's cost is per call).
+        them every :data:`DISPLAY_FLUSH_SAMPLES` samples (fewer, longer columns: rerun's cost is per call;
+        the lossless layout sends each chunk and waits every :data:`FLUSH_SAMPLES`).
         """
         if self._opened(wait=self.lossless) and self._pump.error is not None:
             raise write_error(self.path, self._pump.error)
@@ -275,7 +277,8 @@ class RrdRecording:
                 t, speed, torque = self.series.operating_points(samples)
                 self._operating.append((t.copy(), speed.copy(), torque.copy()))
         self._unflushed += samples.stop - samples.start
-        if self._unflushed >= FLUSH_SAMPLES and self._opened(wait=False):  # else kept until the stream is open
+        every = FLUSH_SAMPLES if self.lossless else DISPLAY_FLUSH_SAMPLES
+        if self._unflushed >= every and self._opened(wait=False):  # else kept until the stream is open
             self._send_collected()
             with stage("rrd write"):
                 self.rec.flush()  # blocks until written to the pipe, i.e. until the disk takes it
