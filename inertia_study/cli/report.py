@@ -8,6 +8,7 @@ Markdown, HTML and figures. matplotlib and python-control are imported only when
 from __future__ import annotations
 
 import json
+from contextlib import nullcontext
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
@@ -105,7 +106,12 @@ def run_studies(robot_spec: str | None, trajectory_file: Path, drives: Path | No
         options = replace(options, blocks=parse_partition(blocks, robot.n))
     if not robot.drives.any_known:
         warn(f"robot {robot.name!r} has no drive data: r = 1, J_m = 0")
-    study = study_coupling(robot, trajectory, options=options, method=method, loads=loads, progress=Progress())
+    from inertia_study.io.spill import spill_inertia
+
+    # pass 1's H kept for pass 2 in an unlinked temporary file when there is room (else computed again)
+    with spill_inertia(robot.n, trajectory.samples) or nullcontext() as spill:
+        study = study_coupling(robot, trajectory, options=options, method=method, loads=loads, progress=Progress(),
+                               keep=spill)
     fallback = [name for name, basis in zip(robot.joint_names, study.reference.basis, strict=True) if basis == "inertial"]
     if fallback:
         warn(f"no {options.reference} motor torque for {', '.join(fallback)}: their torque shares and errors are "

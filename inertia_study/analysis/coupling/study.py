@@ -6,12 +6,16 @@ Two streaming passes over the trajectory, each holding one chunk of H in memory:
    sink: element statistics, normalised couplings, coupling torques;
 2. the simplified models built from pass 1 (flags, nominal diagonal, blocks) and their
    torque errors, plus the envelope of the plotted elements.
+
+Pass 2 computes H again, unless the caller gives a :class:`KeptInertia` (the CLI gives an
+unlinked temporary file, :mod:`inertia_study.io.spill`) that keeps pass 1's chunks for it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -52,6 +56,21 @@ from inertia_study.dynamics.torque import Loads
 from inertia_study.model.robot import Robot
 from inertia_study.progress import SILENT, Stages
 from inertia_study.trajectory.trajectory import Trajectory
+
+
+class KeptInertia(Protocol):
+    """Keeps pass 1's chunks of H for pass 2, so H is computed once (a chunk sink with a replay).
+
+    ``keep(samples, H)`` is called with each chunk of pass 1, in order; ``replay()`` then
+    gives the same ``(samples, H)`` chunks, the same numbers, or None when it could not keep
+    them (pass 2 then computes H again).
+    """
+
+    def __call__(self, samples: slice, H: np.ndarray) -> None:
+        """Keep the chunk ``H`` ``(k, n, n)`` of ``samples`` (the samples after the last chunk's)."""
+
+    def replay(self) -> Iterator[tuple[slice, np.ndarray]] | None:
+        """The kept ``(samples, H)`` chunks in order, or None when they were not all kept."""
 
 
 @dataclass(frozen=True)
@@ -243,12 +262,15 @@ class SecondPass:
 
 def second_pass(robot: Robot, trajectory: Trajectory, plan: ModelPlan, samples: slice | None = None, *,
                 options: CouplingOptions, method: str = DEFAULT_METHOD, chunk_size: int = CHUNK_SIZE,
-                advance: Callable[[int], object] | None = None) -> SecondPass:
-    """Pass 2 over ``samples`` (default: all) of ``trajectory``."""
+                advance: Callable[[int], object] | None = None,
+                chunks: Iterable[tuple[slice, np.ndarray]] | None = None) -> SecondPass:
+    """Pass 2 over ``samples`` (default: all) of ``trajectory``; H from ``chunks`` (those samples' H, kept from pass 1) when given."""
     done = SecondPass(ModelErrorAccumulator(plan.models, trajectory.qdd),
                       EnvelopeRecorder(plan.plotted, trajectory.t, points=options.series_points))
-    for chunk, H in iter_range(robot, trajectory, samples or slice(0, trajectory.samples), method=method,
-                               chunk_size=chunk_size):
+    if chunks is None:
+        chunks = iter_range(robot, trajectory, samples or slice(0, trajectory.samples), method=method,
+                            chunk_size=chunk_size)
+    for chunk, H in chunks:
         done.errors.add(chunk, H)
         done.recorder.add(chunk, H)
         if advance is not None:
@@ -290,10 +312,12 @@ def study_coupling(
     chunk_size: int = CHUNK_SIZE,
     loads: Loads | None = None,
     progress: Stages = SILENT,
+    keep: KeptInertia | None = None,
 ) -> CouplingStudy:
     """Run both passes of the coupling study along ``trajectory`` (torques under ``loads`` too, fixed base only).
 
-    Each pass is a stage of ``progress``. The passes are also available one range of samples
+    Each pass is a stage of ``progress``. With ``keep``, pass 2 takes pass 1's H from it
+    instead of computing H again (the same numbers; :mod:`inertia_study.io.spill`). The passes are also available one range of samples
     at a time (:func:`first_pass`, :func:`plan_models`, :func:`second_pass`,
     :func:`finish_study`), for a trajectory studied in pieces by several processes.
     """
@@ -307,10 +331,11 @@ def study_coupling(
             advance(samples.stop - samples.start)
 
         sinks: list[ChunkSink] = [count] if torque_sink is None else [count, torque_sink]
-        first = first_pass(robot, trajectory, method=method, chunk_size=chunk_size, sinks=sinks)
+        first = first_pass(robot, trajectory, method=method, chunk_size=chunk_size,
+                           sinks=sinks if keep is None else [*sinks, keep])
     plan = plan_models(robot, first, options)
     with progress.stage("pass 2 of 2: model errors", total=trajectory.samples) as advance:
         second = second_pass(robot, trajectory, plan, options=options, method=method, chunk_size=chunk_size,
-                             advance=advance)
+                             advance=advance, chunks=None if keep is None else keep.replay())
     return finish_study(robot, trajectory, plan, second, options=options, method=method,
                         torques=None if torque_sink is None else torque_sink.result())
