@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from inertia_study.analysis.coupling.metrics import CouplingAccumulator
+from inertia_study.analysis.coupling.series import EnvelopeRecorder
 from inertia_study.analysis.coupling.simplify import (
     ModelErrorAccumulator,
     SimplifiedModel,
@@ -144,3 +145,34 @@ def test_series_accumulator_equals_the_numpy_route(chunks):
     same(got.argmax, where)
     same(got.rms, np.sqrt(sumsq / len(x)))
 
+
+
+def reference_envelope(H, elements, points, chunks):
+    """The numpy route: per chunk, the values gathered, reduced per bucket with reduceat and folded in."""
+    rows, cols = np.array([e[0] for e in elements]), np.array([e[1] for e in elements])
+    bucket = max(1, -(-len(H) // points))
+    low = np.full((-(-len(H) // bucket), len(elements)), np.inf)
+    high = np.full_like(low, -np.inf)
+    for s in chunks:
+        values = H[s][:, rows, cols]
+        ids = np.arange(s.start, s.stop) // bucket
+        starts = np.flatnonzero(np.r_[True, ids[1:] != ids[:-1]])
+        touched = ids[starts]
+        low[touched] = np.minimum(low[touched], np.minimum.reduceat(values, starts, axis=0))
+        high[touched] = np.maximum(high[touched], np.maximum.reduceat(values, starts, axis=0))
+    return low, high
+
+
+@pytest.mark.parametrize("points", [7, 100, 401, 5000])
+def test_envelope_recorder_equals_the_numpy_route(chunks, points):
+    _, H, _ = chunks
+    H = H.copy()
+    H[200, 0, 1] = H[200, 1, 0] = np.nan  # a NaN stays in its bucket, as np.minimum keeps it
+    elements = [(i, i) for i in range(H.shape[1])] + [(0, 1), (2, 5), (6, 3)]
+    recorder = EnvelopeRecorder(elements, np.arange(len(H)) * 0.001, points=points)
+    for s in CHUNKS:
+        recorder.add(s, H[s])
+    low, high = reference_envelope(H, elements, points, CHUNKS)
+    assert np.isnan(low).any() and np.isnan(high).any()
+    np.testing.assert_array_equal(recorder.low, low)  # min and max are exact on every machine
+    np.testing.assert_array_equal(recorder.high, high)
