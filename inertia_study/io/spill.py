@@ -79,7 +79,7 @@ class SpilledInertia:
 
     @property
     def failed(self) -> bool:
-        """Whether the spill was given up (a write failed, or H was not exactly symmetric)."""
+        """Whether the spill was given up (a write failed, or H was not exactly symmetric) or closed."""
         return self._file is None
 
     def _buffer(self, k: int) -> np.ndarray:
@@ -106,6 +106,9 @@ class SpilledInertia:
     def replay(self) -> Iterator[tuple[slice, np.ndarray]] | None:
         """``(samples, H)`` chunks as written (the array is reused), or None when the spill was given up."""
         if self._file is None:
+            return None
+        if self._file.tell() != sum(spill_size(self.n, c.stop - c.start) for c in self._chunks):
+            self.close()  # not everything reached the file
             return None
         return self._read(self._file)
 
