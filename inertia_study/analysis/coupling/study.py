@@ -317,9 +317,10 @@ def study_coupling(
     """Run both passes of the coupling study along ``trajectory`` (torques under ``loads`` too, fixed base only).
 
     Each pass is a stage of ``progress``. With ``keep``, pass 2 takes pass 1's H from it
-    instead of computing H again (the same numbers; :mod:`inertia_study.io.spill`). The passes are also available one range of samples
-    at a time (:func:`first_pass`, :func:`plan_models`, :func:`second_pass`,
-    :func:`finish_study`), for a trajectory studied in pieces by several processes.
+    instead of computing H again (the same numbers; :mod:`inertia_study.io.spill`). The
+    passes are also available one range of samples at a time (:func:`first_pass`,
+    :func:`plan_models`, :func:`second_pass`, :func:`finish_study`), for a trajectory studied
+    in pieces by several processes (which compute H again in pass 2).
     """
     options = options or CouplingOptions()
     if options.blocks is not None:
