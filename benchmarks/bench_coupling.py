@@ -1,6 +1,6 @@
 """Speed and memory of the coupling study (two streaming passes) on a long RL15 trajectory, as ratios.
 
-    .venv/bin/python benchmarks/bench_coupling.py [--hours 0.1] [--rate 1000] [--repeat 3]
+    .venv/bin/python benchmarks/bench_coupling.py [--hours 0.1] [--rate 1000] [--repeat 5]
 
 Prints samples per second of the whole coupling study (metrics and flags, then the five
 simplified models' torque errors and positive-definiteness checks, and the plot envelopes)
@@ -91,7 +91,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--hours", type=float, default=0.1)
     parser.add_argument("--rate", type=float, default=1000.0)
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
     robot = load_robot("rl15")
     samples = int(args.hours * 3600 * args.rate)
