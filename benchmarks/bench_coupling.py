@@ -100,6 +100,11 @@ def main() -> None:
     spilled_coupling(robot, sine_trajectory(robot, 2000, args.rate))  # load the compiled kernels
     study_coupling(robot, sine_trajectory(robot, 2000, args.rate))
     statistics_with_torques(robot, sine_trajectory(robot, 2000, args.rate))
+    spill = spill_inertia(robot.n, samples)
+    print("H kept between the passes: " + ("no folder with room, computed twice" if spill is None
+                                            else f"temporary file in {spill.folder}"))
+    if spill is not None:
+        spill.close()
     print(f"{'start':<44} {'':>22}  peak RSS {peak_rss_mb():7.0f} MB; load average {os.getloadavg()[0]:.2f}")
     runs = {
         "reference: Python loop over pin.crba": lambda: pin_loop(robot, trajectory.q),

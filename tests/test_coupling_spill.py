@@ -66,11 +66,11 @@ def recomputing_pass_two_fails(monkeypatch):
 
 
 @pytest.mark.parametrize("chunk_size", [16384, 97])
-def test_study_with_spilled_h_equals_the_study_computing_it_twice(rl15_demo, monkeypatch, chunk_size):
+def test_study_with_spilled_h_equals_the_study_computing_it_twice(rl15_demo, monkeypatch, tmp_path, chunk_size):
     robot, motion = rl15_demo
     want = study_coupling(robot, motion, chunk_size=chunk_size)
     recomputing_pass_two_fails(monkeypatch)
-    with spill_inertia(robot.n, motion.samples) as spill:
+    with SpilledInertia(robot.n, folder=str(tmp_path)) as spill:
         got = study_coupling(robot, motion, chunk_size=chunk_size, keep=spill)
         assert not spill.failed
     assert got.torques is not None
@@ -78,7 +78,7 @@ def test_study_with_spilled_h_equals_the_study_computing_it_twice(rl15_demo, mon
 
 
 @pytest.mark.parametrize("seed", [3, 4])
-def test_spilled_study_of_random_robots_is_the_same(monkeypatch, seed):
+def test_spilled_study_of_random_robots_is_the_same(monkeypatch, tmp_path, seed):
     """Random trees (revolute and prismatic axes) on a non-default method too: the kept H is the computed H."""
     robot = random_robot(random_tree_model(seed + 2, seed=seed))
     motion = random_motion(robot, 700, seed)
@@ -86,16 +86,16 @@ def test_spilled_study_of_random_robots_is_the_same(monkeypatch, seed):
         want = study_coupling(robot, motion, chunk_size=128, method=method, options=CouplingOptions(series=2))
         with monkeypatch.context() as patch:
             recomputing_pass_two_fails(patch)
-            with spill_inertia(robot.n, motion.samples) as spill:
+            with SpilledInertia(robot.n, folder=str(tmp_path)) as spill:
                 got = study_coupling(robot, motion, chunk_size=128, method=method, keep=spill,
                                      options=CouplingOptions(series=2))
         assert_same(got, want, f"{method}, seed {seed}")
 
 
-def test_spill_reads_back_every_chunk_exactly(rl15_demo):
+def test_spill_reads_back_every_chunk_exactly(rl15_demo, tmp_path):
     robot, motion = rl15_demo
     written = [(chunk, H.copy()) for chunk, H in iter_inertia(robot, motion.q, chunk_size=100)]
-    with SpilledInertia(robot.n) as spill:
+    with SpilledInertia(robot.n, folder=str(tmp_path)) as spill:
         for chunk, H in written:
             spill(chunk, H)
         back = [(chunk, H.copy()) for chunk, H in spill.replay()]
@@ -104,24 +104,24 @@ def test_spill_reads_back_every_chunk_exactly(rl15_demo):
         np.testing.assert_array_equal(got, want, strict=True)
 
 
-def test_asymmetric_or_out_of_order_chunks_give_up_the_spill():
+def test_asymmetric_or_out_of_order_chunks_give_up_the_spill(tmp_path):
     H = np.tile(np.eye(3), (4, 1, 1))
-    with SpilledInertia(3) as spill:
+    with SpilledInertia(3, folder=str(tmp_path)) as spill:
         spill(slice(0, 4), H)
         crooked = H.copy()
         crooked[2, 0, 1] = 1e-300  # the lower triangle would not come back
         spill(slice(4, 8), crooked)
         assert spill.failed and spill.replay() is None
-    with SpilledInertia(3) as spill:
+    with SpilledInertia(3, folder=str(tmp_path)) as spill:
         spill(slice(0, 4), H)
         spill(slice(5, 9), H)  # a gap
         assert spill.failed and spill.replay() is None
 
 
-def test_a_failed_write_falls_back_to_computing_h_again(rl15_demo, monkeypatch):
+def test_a_failed_write_falls_back_to_computing_h_again(rl15_demo, tmp_path):
     robot, motion = rl15_demo
     want = study_coupling(robot, motion, chunk_size=500)
-    with spill_inertia(robot.n, motion.samples) as spill:
+    with SpilledInertia(robot.n, folder=str(tmp_path)) as spill:
         class Full:  # the folder fills up after the first chunk
             def __init__(self, file):
                 self.file, self.calls = file, 0
@@ -152,3 +152,36 @@ def test_no_spill_without_room(tmp_path, monkeypatch):
 
 def test_missing_folder_gives_no_spill(tmp_path):
     assert spill_inertia(6, 1000, folder=str(tmp_path / "missing")) is None
+
+
+def test_mount_type_takes_the_deepest_mount_holding_the_path():
+    table = [line.split() for line in (
+        "/dev/vda / ext4 rw 0 0",
+        "tmpfs /tmp tmpfs rw 0 0",
+        "/dev/vdb /tmp/disk ext4 rw 0 0",
+        "tmpfs /mnt/my\\040ram tmpfs rw 0 0",
+    )]
+    assert spill_module.mount_type("/tmp", table) == "tmpfs"
+    assert spill_module.mount_type("/tmp/x/y", table) == "tmpfs"
+    assert spill_module.mount_type("/tmp/disk/z", table) == "ext4"
+    assert spill_module.mount_type("/tmpfiles", table) == "ext4"  # not inside /tmp
+    assert spill_module.mount_type("/mnt/my ram/a", table) == "tmpfs"
+    assert spill_module.mount_type("/var/tmp", table) == "ext4"
+    assert spill_module.mount_type("/var/tmp", []) == ""
+
+
+def test_a_temporary_folder_held_in_memory_is_passed_over(tmp_path, monkeypatch):
+    ram, disk = tmp_path / "ram", tmp_path / "disk"
+    ram.mkdir()
+    disk.mkdir()
+    monkeypatch.setattr(spill_module.tempfile, "gettempdir", lambda: str(ram))
+    monkeypatch.setattr(spill_module, "ram_backed", lambda folder: folder == str(ram))
+    chosen = []
+    monkeypatch.setattr(spill_module, "SpilledInertia", lambda n, folder: chosen.append(folder) or folder)
+    real_usage = spill_module.shutil.disk_usage
+    monkeypatch.setattr(spill_module.shutil, "disk_usage",
+                        lambda where: real_usage(disk if where == "/var/tmp" else where))
+    assert spill_inertia(6, 1000) == "/var/tmp" and chosen == ["/var/tmp"]
+    assert spill_inertia(6, 1000, folder=str(ram)) == str(ram)  # a folder given is used as given
+    monkeypatch.setattr(spill_module, "ram_backed", lambda folder: True)
+    assert spill_inertia(6, 1000) is None

@@ -10,13 +10,15 @@ symmetric (no backend makes one, but the triangle would lose it) or a failed wri
 spill, and the study computes H again.
 
 When to spill (:func:`spill_inertia`): when the temporary folder (``TMPDIR``, see
-:func:`tempfile.gettempdir`) has at least twice the file's size free; otherwise the study
-recomputes H, as it does for a range of a trajectory studied in pieces (``batch``).
+:func:`tempfile.gettempdir`; ``/var/tmp`` instead when it is held in memory, a tmpfs) has at
+least twice the file's size free; otherwise the study recomputes H, as it does for a range of
+a trajectory studied in pieces (``batch``).
 """
 
 from __future__ import annotations
 
 import io
+import os
 import shutil
 import tempfile
 from collections.abc import Iterator
@@ -26,6 +28,7 @@ import numpy as np
 from numba import njit
 
 HEADROOM = 2.0  # spill only when the folder has this many times the file's size free
+RAM_FILE_SYSTEMS = ("tmpfs", "ramfs")  # no spill there by default: the file would be memory
 
 
 @njit(cache=True, nogil=True)
@@ -73,7 +76,8 @@ class SpilledInertia:
 
     def __init__(self, n: int, *, folder: str | None = None) -> None:
         self.n = n
-        self._file: io.BufferedRandom | None = tempfile.TemporaryFile(dir=folder)  # noqa: SIM115 - closed by close()
+        self.folder = folder or tempfile.gettempdir()  # where the file is
+        self._file: io.BufferedRandom | None = tempfile.TemporaryFile(dir=self.folder)  # noqa: SIM115 - closed by close()
         self._chunks: list[slice] = []
         self._packed = np.empty((0, n * (n + 1) // 2))
 
@@ -138,16 +142,45 @@ class SpilledInertia:
         self.close()
 
 
-def spill_inertia(n: int, samples: int, *, folder: str | None = None) -> SpilledInertia | None:
-    """A :class:`SpilledInertia` for ``samples`` samples of an ``n``-axis robot, or None when ``folder`` lacks room.
+def mount_type(path: str, table: list[list[str]]) -> str:
+    """The file system type of the absolute ``path`` by a mount table (``/proc/self/mounts``'s lines, split): '' if none."""
+    best, kind = "", ""
+    for fields in table:
+        if len(fields) < 3:
+            continue
+        point = fields[1].replace("\\040", " ")
+        inside = path == point or path.startswith(point.rstrip("/") + "/")
+        if inside and len(point) >= len(best):  # the deepest mount holding it (the last one on ties)
+            best, kind = point, fields[2]
+    return kind
 
-    Room is :data:`HEADROOM` times :func:`spill_size` free in ``folder`` (default: the
-    temporary folder); None also when the folder cannot be used at all.
-    """
+
+def ram_backed(folder: str) -> bool:
+    """Whether ``folder`` lies on a file system held in memory (tmpfs, ramfs; Linux' mount table), False where unknown."""
     try:
-        where = folder or tempfile.gettempdir()
-        if shutil.disk_usage(where).free < HEADROOM * spill_size(n, samples):
-            return None
-        return SpilledInertia(n, folder=where)
+        with open("/proc/self/mounts", encoding="utf-8", errors="replace") as mounts:
+            table = [line.split() for line in mounts]
     except OSError:
-        return None
+        return False
+    return mount_type(os.path.realpath(folder), table) in RAM_FILE_SYSTEMS
+
+
+def spill_inertia(n: int, samples: int, *, folder: str | None = None) -> SpilledInertia | None:
+    """A :class:`SpilledInertia` for ``samples`` samples of an ``n``-axis robot, or None when no folder has room.
+
+    Room is :data:`HEADROOM` times :func:`spill_size` free. ``folder`` is used as given;
+    by default the temporary folder (``TMPDIR``, :func:`tempfile.gettempdir`), or ``/var/tmp``
+    when that one is held in memory (a tmpfs ``/tmp``: the file would be memory that cannot be
+    evicted), and None when neither will do, or a folder cannot be used at all.
+    """
+    if folder is not None:
+        candidates = [folder]
+    else:
+        candidates = [where for where in (tempfile.gettempdir(), "/var/tmp") if not ram_backed(where)]
+    for where in candidates:
+        try:
+            if shutil.disk_usage(where).free >= HEADROOM * spill_size(n, samples):
+                return SpilledInertia(n, folder=where)
+        except OSError:
+            continue
+    return None
