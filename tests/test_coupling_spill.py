@@ -185,3 +185,23 @@ def test_a_temporary_folder_held_in_memory_is_passed_over(tmp_path, monkeypatch)
     assert spill_inertia(6, 1000, folder=str(ram)) == str(ram)  # a folder given is used as given
     monkeypatch.setattr(spill_module, "ram_backed", lambda folder: True)
     assert spill_inertia(6, 1000) is None
+
+
+def test_a_spill_at_its_limit_keeps_the_first_chunks_and_pass_two_computes_the_rest(rl15_demo, monkeypatch,
+                                                                                     tmp_path):
+    robot, motion = rl15_demo
+    want = study_coupling(robot, motion, chunk_size=200)
+    computed = []
+    real = coupling_study.iter_range
+
+    def recording(robot, trajectory, samples, **kwargs):
+        computed.append(samples)
+        return real(robot, trajectory, samples, **kwargs)
+
+    monkeypatch.setattr(coupling_study, "iter_range", recording)
+    with SpilledInertia(robot.n, folder=str(tmp_path), limit=spill_size(robot.n, 650)) as spill:
+        got = study_coupling(robot, motion, chunk_size=200, keep=spill)
+        assert not spill.failed
+        assert [c.stop for c, _ in spill.replay()] == [200, 400, 600]  # 3 chunks fit in 650 samples' bytes
+    assert computed == [slice(600, motion.samples)]
+    assert_same(got, want)

@@ -5,7 +5,10 @@ to a :class:`SpilledInertia` (a chunk sink); pass 2 reads the chunks back instea
 H again. Each sample's upper triangle (``n (n + 1) / 2`` float64, 168 bytes for 6 axes) is
 written sequentially; the file lives in the page cache, not in the process' memory, and pass 2
 reads it chunk by chunk into one reused buffer, so memory stays one chunk whatever the
-trajectory length. The numbers are the ones computed: a chunk whose H is not exactly
+trajectory length. At most :data:`LIMIT` bytes are kept (the first chunks); pass 2 computes H
+for the samples after them: on the virtual machines this was measured on, memory the kernel
+hands out afresh costs about 2 ns a byte (the host reclaims what the guest frees), as much as
+computing H again for a spill of an hour, and the page cache stays bounded. The numbers are the ones computed: a chunk whose H is not exactly
 symmetric (no backend makes one, but the triangle would lose it) or a failed write ends the
 spill, and the study computes H again.
 
@@ -28,6 +31,7 @@ import numpy as np
 from numba import njit
 
 HEADROOM = 2.0  # spill only when the folder has this many times the file's size free
+LIMIT = 256 * 2**20  # bytes kept at most (1.6 M samples of 6 axes, 27 min at 1 kHz); pass 2 computes the rest
 RAM_FILE_SYSTEMS = ("tmpfs", "ramfs")  # no spill there by default: the file would be memory
 
 
@@ -74,12 +78,15 @@ class SpilledInertia:
     free the file at once.
     """
 
-    def __init__(self, n: int, *, folder: str | None = None) -> None:
+    def __init__(self, n: int, *, folder: str | None = None, limit: int = LIMIT) -> None:
         self.n = n
+        self.limit = limit
         self.folder = folder or tempfile.gettempdir()  # where the file is
         self._file: io.BufferedRandom | None = tempfile.TemporaryFile(dir=self.folder)  # noqa: SIM115 - closed by close()
         self._chunks: list[slice] = []
         self._packed = np.empty((0, n * (n + 1) // 2))
+        self._size = 0  # bytes written
+        self._full = False  # the limit was reached: the later chunks are not kept
 
     @property
     def failed(self) -> bool:
@@ -93,7 +100,10 @@ class SpilledInertia:
 
     def __call__(self, samples: slice, H: np.ndarray) -> None:
         """Write the chunk ``H`` ``(k, n, n)`` of ``samples`` (the samples after the last chunk's)."""
-        if self._file is None:
+        if self._file is None or self._full:
+            return
+        if self._size + spill_size(self.n, len(H)) > self.limit:
+            self._full = True  # keep the chunks so far, a prefix: pass 2 computes H for the others
             return
         follows = samples.start == (self._chunks[-1].stop if self._chunks else 0)
         packed = self._buffer(len(H))
@@ -106,12 +116,16 @@ class SpilledInertia:
             self.close()
             return
         self._chunks.append(slice(samples.start, samples.stop))
+        self._size += packed.nbytes
 
     def replay(self) -> Iterator[tuple[slice, np.ndarray]] | None:
-        """``(samples, H)`` chunks as written (the array is reused), or None when the spill was given up."""
+        """``(samples, H)`` chunks as written (the array is reused), or None when the spill was given up.
+
+        The chunks from the first up to :attr:`limit` bytes: the study computes H for the rest.
+        """
         if self._file is None:
             return None
-        if self._file.tell() != sum(spill_size(self.n, c.stop - c.start) for c in self._chunks):
+        if self._file.tell() != self._size:
             self.close()  # not everything reached the file
             return None
         return self._read(self._file)
@@ -168,7 +182,7 @@ def ram_backed(folder: str) -> bool:
 def spill_inertia(n: int, samples: int, *, folder: str | None = None) -> SpilledInertia | None:
     """A :class:`SpilledInertia` for ``samples`` samples of an ``n``-axis robot, or None when no folder has room.
 
-    Room is :data:`HEADROOM` times :func:`spill_size` free. ``folder`` is used as given;
+    Room is :data:`HEADROOM` times :func:`spill_size` (at most :data:`LIMIT`) free. ``folder`` is used as given;
     by default the temporary folder (``TMPDIR``, :func:`tempfile.gettempdir`), or ``/var/tmp``
     when that one is held in memory (a tmpfs ``/tmp``: the file would be memory that cannot be
     evicted), and None when neither will do, or a folder cannot be used at all.
@@ -179,7 +193,7 @@ def spill_inertia(n: int, samples: int, *, folder: str | None = None) -> Spilled
         candidates = [where for where in (tempfile.gettempdir(), "/var/tmp") if not ram_backed(where)]
     for where in candidates:
         try:
-            if shutil.disk_usage(where).free >= HEADROOM * spill_size(n, samples):
+            if shutil.disk_usage(where).free >= HEADROOM * min(spill_size(n, samples), LIMIT):
                 return SpilledInertia(n, folder=where)
         except OSError:
             continue

@@ -62,15 +62,16 @@ class KeptInertia(Protocol):
     """Keeps pass 1's chunks of H for pass 2, so H is computed once (a chunk sink with a replay).
 
     ``keep(samples, H)`` is called with each chunk of pass 1, in order; ``replay()`` then
-    gives the same ``(samples, H)`` chunks, the same numbers, or None when it could not keep
-    them (pass 2 then computes H again).
+    gives the same ``(samples, H)`` chunks, the same numbers, from the first: all of them, or
+    the first ones only (a store of bounded size), or None when it kept none it can give back.
+    Pass 2 computes H for the samples after the chunks replayed.
     """
 
     def __call__(self, samples: slice, H: np.ndarray) -> None:
         """Keep the chunk ``H`` ``(k, n, n)`` of ``samples`` (the samples after the last chunk's)."""
 
     def replay(self) -> Iterator[tuple[slice, np.ndarray]] | None:
-        """The kept ``(samples, H)`` chunks in order, or None when they were not all kept."""
+        """The kept ``(samples, H)`` chunks in order from the first, or None."""
 
 
 @dataclass(frozen=True)
@@ -189,6 +190,22 @@ def iter_range(robot: Robot, trajectory: Trajectory, samples: slice, *, method: 
         yield slice(chunk.start + start, chunk.stop + start), H
 
 
+def kept_then_computed(robot: Robot, trajectory: Trajectory, samples: slice,
+                       kept: Iterable[tuple[slice, np.ndarray]] | None, *, method: str,
+                       chunk_size: int) -> Iterator[tuple[slice, np.ndarray]]:
+    """``(samples, H)`` chunks of ``samples``: those ``kept`` (the first ones, from pass 1), then H computed for the rest.
+
+    The computed chunks start where the kept ones stop, every ``chunk_size`` samples, so the
+    chunks are pass 1's, and every per-chunk sum the same, whichever way H came.
+    """
+    stop = samples.start or 0
+    for chunk, H in kept or ():
+        yield chunk, H
+        stop = chunk.stop
+    if stop < samples.stop:
+        yield from iter_range(robot, trajectory, slice(stop, samples.stop), method=method, chunk_size=chunk_size)
+
+
 @dataclass
 class FirstPass:
     """Pass 1 over a range of samples: element statistics and coupling metrics, still open.
@@ -264,13 +281,15 @@ def second_pass(robot: Robot, trajectory: Trajectory, plan: ModelPlan, samples: 
                 options: CouplingOptions, method: str = DEFAULT_METHOD, chunk_size: int = CHUNK_SIZE,
                 advance: Callable[[int], object] | None = None,
                 chunks: Iterable[tuple[slice, np.ndarray]] | None = None) -> SecondPass:
-    """Pass 2 over ``samples`` (default: all) of ``trajectory``; H from ``chunks`` (those samples' H, kept from pass 1) when given."""
+    """Pass 2 over ``samples`` (default: all) of ``trajectory``.
+
+    H of the first samples from ``chunks`` when given (kept from pass 1, :class:`KeptInertia`),
+    computed for the others (:func:`kept_then_computed`).
+    """
     done = SecondPass(ModelErrorAccumulator(plan.models, trajectory.qdd),
                       EnvelopeRecorder(plan.plotted, trajectory.t, points=options.series_points))
-    if chunks is None:
-        chunks = iter_range(robot, trajectory, samples or slice(0, trajectory.samples), method=method,
-                            chunk_size=chunk_size)
-    for chunk, H in chunks:
+    for chunk, H in kept_then_computed(robot, trajectory, samples or slice(0, trajectory.samples), chunks,
+                                       method=method, chunk_size=chunk_size):
         done.errors.add(chunk, H)
         done.recorder.add(chunk, H)
         if advance is not None:
