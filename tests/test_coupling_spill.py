@@ -104,18 +104,42 @@ def test_spill_reads_back_every_chunk_exactly(rl15_demo, tmp_path):
         np.testing.assert_array_equal(got, want, strict=True)
 
 
-def test_asymmetric_or_out_of_order_chunks_give_up_the_spill(tmp_path):
+def test_a_chunk_that_is_not_symmetric_or_out_of_order_ends_the_spill(tmp_path):
     H = np.tile(np.eye(3), (4, 1, 1))
+    crooked = H.copy()
+    crooked[2, 0, 1] = 1e-300  # the lower triangle would not come back
     with SpilledInertia(3, folder=str(tmp_path)) as spill:
         spill(slice(0, 4), H)
-        crooked = H.copy()
-        crooked[2, 0, 1] = 1e-300  # the lower triangle would not come back
         spill(slice(4, 8), crooked)
-        assert spill.failed and spill.replay() is None
+        spill(slice(8, 12), H)  # not kept either: the kept chunks are the first ones
+        assert not spill.failed and [c for c, _ in spill.replay()] == [slice(0, 4)]
     with SpilledInertia(3, folder=str(tmp_path)) as spill:
         spill(slice(0, 4), H)
         spill(slice(5, 9), H)  # a gap
-        assert spill.failed and spill.replay() is None
+        assert [c for c, _ in spill.replay()] == [slice(0, 4)]
+
+
+def test_a_first_chunk_that_is_not_symmetric_is_kept_whole(tmp_path):
+    rng = np.random.default_rng(5)
+    chunks = [rng.normal(size=(4, 3, 3)) for _ in range(3)]
+    chunks[1] = chunks[1] + chunks[1].transpose(0, 2, 1)  # symmetric ones too
+    with SpilledInertia(3, folder=str(tmp_path)) as spill:
+        for k, H in enumerate(chunks):
+            spill(slice(4 * k, 4 * k + 4), H)
+        back = [H.copy() for _, H in spill.replay()]
+    for got, want in zip(back, chunks, strict=True):
+        np.testing.assert_array_equal(got, want, strict=True)
+
+
+def test_a_floating_base_study_spills_whole_matrices_and_is_the_same(monkeypatch, tmp_path):
+    robot = random_robot(random_tree_model(5, seed=2, floating=True))
+    motion = random_motion(robot, 500, 2)
+    want = study_coupling(robot, motion, chunk_size=128)
+    recomputing_pass_two_fails(monkeypatch)
+    with SpilledInertia(robot.n, folder=str(tmp_path)) as spill:
+        got = study_coupling(robot, motion, chunk_size=128, keep=spill)
+        assert spill._square and [c.stop for c, _ in spill.replay()] == [128, 256, 384, 500]
+    assert_same(got, want)
 
 
 def test_a_failed_write_falls_back_to_computing_h_again(rl15_demo, tmp_path):

@@ -2,20 +2,21 @@
 
 Pass 1 of :func:`~inertia_study.analysis.coupling.study.study_coupling` hands every chunk of H
 to a :class:`SpilledInertia` (a chunk sink); pass 2 reads the chunks back instead of computing
-H again. Each sample's upper triangle (``n (n + 1) / 2`` float64, 168 bytes for 6 axes) is
-written sequentially; the file lives in the page cache, not in the process' memory, and pass 2
-reads it chunk by chunk into one reused buffer, so memory stays one chunk whatever the
-trajectory length. At most :data:`LIMIT` bytes are kept (the first chunks); pass 2 computes H
-for the samples after them: on the virtual machines this was measured on, memory the kernel
-hands out afresh costs about 2 ns a byte (the host reclaims what the guest frees), as much as
-computing H again for a spill of an hour, and the page cache stays bounded. The numbers are the ones computed: a chunk whose H is not exactly
-symmetric (no backend makes one, but the triangle would lose it) or a failed write ends the
-spill, and the study computes H again.
+H again. Each sample's upper triangle (``n (n + 1) / 2`` float64, 168 bytes for 6 axes; whole
+matrices when H is not exactly symmetric, a floating base) is written sequentially; the file
+lives in the page cache, not in the process' memory, and pass 2 reads it chunk by chunk into
+one reused buffer, so memory stays one chunk whatever the trajectory length. The numbers are
+the ones computed; a failed write gives the spill up and the study computes H again.
+
+At most :data:`LIMIT` bytes are kept (the first chunks); pass 2 computes H for the samples
+after them. On the virtual machines this was measured on, memory the kernel hands out afresh
+costs about 2 ns a byte (the host takes back what the guest frees), about what computing H
+again saves for a spill of an hour; and the page cache stays bounded.
 
 When to spill (:func:`spill_inertia`): when the temporary folder (``TMPDIR``, see
 :func:`tempfile.gettempdir`; ``/var/tmp`` instead when it is held in memory, a tmpfs) has at
-least twice the file's size free; otherwise the study recomputes H, as it does for a range of
-a trajectory studied in pieces (``batch``).
+least twice the file's size (at most the limit) free; otherwise the study recomputes H, as it
+does for a range of a trajectory studied in pieces (``batch``).
 """
 
 from __future__ import annotations
@@ -86,11 +87,12 @@ class SpilledInertia:
         self._chunks: list[slice] = []
         self._packed = np.empty((0, n * (n + 1) // 2))
         self._size = 0  # bytes written
-        self._full = False  # the limit was reached: the later chunks are not kept
+        self._square = False  # whole matrices: the first chunk's H was not exactly symmetric
+        self._stopped = False  # the later chunks are not kept (the limit, or H no longer symmetric)
 
     @property
     def failed(self) -> bool:
-        """Whether the spill was given up (a write failed, or H was not exactly symmetric) or closed."""
+        """Whether the spill was given up (a write failed) or closed."""
         return self._file is None
 
     def _buffer(self, k: int) -> np.ndarray:
@@ -99,24 +101,37 @@ class SpilledInertia:
         return self._packed[:k]
 
     def __call__(self, samples: slice, H: np.ndarray) -> None:
-        """Write the chunk ``H`` ``(k, n, n)`` of ``samples`` (the samples after the last chunk's)."""
-        if self._file is None or self._full:
+        """Write the chunk ``H`` ``(k, n, n)`` of ``samples`` (the samples after the last chunk's).
+
+        Upper triangles when the first chunk's matrices are exactly symmetric (every backend's
+        fixed-base H), whole matrices otherwise (a floating base's block of the base rounds
+        ``m l_r l_c`` in two orders). A chunk that would pass :attr:`limit`, or lose its lower
+        triangle, or not follow the last one, ends the spill: the chunks before it are replayed.
+        """
+        if self._file is None or self._stopped:
             return
-        if self._size + spill_size(self.n, len(H)) > self.limit:
-            self._full = True  # keep the chunks so far, a prefix: pass 2 computes H for the others
-            return
-        follows = samples.start == (self._chunks[-1].stop if self._chunks else 0)
-        packed = self._buffer(len(H))
-        if not (follows and _pack(np.ascontiguousarray(H, dtype=np.float64), packed)):
-            self.close()
+        k = len(H)
+        H = np.ascontiguousarray(H, dtype=np.float64)
+        data = H.reshape(k, -1)
+        if not self._square:
+            packed = self._buffer(k)
+            if _pack(H, packed):
+                data = packed
+            elif self._chunks:
+                self._stopped = True
+                return
+            else:
+                self._square = True
+        if samples.start != (self._chunks[-1].stop if self._chunks else 0) or self._size + data.nbytes > self.limit:
+            self._stopped = True  # keep the chunks so far, a prefix: pass 2 computes H for the others
             return
         try:
-            self._file.write(packed.data)
+            self._file.write(data.data)
         except OSError:  # the folder filled up since the check: compute H again instead
             self.close()
             return
         self._chunks.append(slice(samples.start, samples.stop))
-        self._size += packed.nbytes
+        self._size += data.nbytes
 
     def replay(self) -> Iterator[tuple[slice, np.ndarray]] | None:
         """``(samples, H)`` chunks as written (the array is reused), or None when the spill was given up.
@@ -137,10 +152,11 @@ class SpilledInertia:
         H = np.empty((largest, self.n, self.n))
         for chunk in self._chunks:
             k = chunk.stop - chunk.start
-            packed = self._buffer(k)
-            if file.readinto(packed.data) != packed.nbytes:
+            into = H[:k] if self._square else self._buffer(k)
+            if file.readinto(into.data) != into.nbytes:
                 raise OSError(f"temporary file of H: short read at sample {chunk.start}")
-            _unpack(packed, H[:k])
+            if not self._square:
+                _unpack(into, H[:k])
             yield chunk, H[:k]
 
     def close(self) -> None:
