@@ -42,6 +42,7 @@ import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -173,7 +174,7 @@ class RrdRecording:
         self._collected_shown: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._output = AtomicOutput(self.path)
         self._pump: _Pump | None = None
-        self.rec = None
+        self.rec: Any = None  # the rerun.RecordingStream, once _open has started it
         self._open_error: BaseException | None = None
         self._opener = threading.Thread(target=contextvars.copy_context().run, args=(self._open, properties or {}),
                                         name="rrd-open", daemon=True)
@@ -265,8 +266,9 @@ class RrdRecording:
         them every :data:`DISPLAY_FLUSH_SAMPLES` samples (fewer, longer columns: rerun's cost is per call;
         the lossless layout sends each chunk and waits every :data:`FLUSH_SAMPLES`).
         """
-        if self._opened(wait=self.lossless) and self._pump.error is not None:
-            raise write_error(self.path, self._pump.error)
+        pump = self._pump if self._opened(wait=self.lossless) else None
+        if pump is not None and pump.error is not None:
+            raise write_error(self.path, pump.error)
         points = self.series.points(samples, H)  # computed once for both writers ("envelopes")
         with stage("rrd encode"):
             if self.lossless:
