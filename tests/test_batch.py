@@ -379,3 +379,25 @@ def test_tasks_keep_one_kernel_thread():
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["1"]
+
+
+def test_a_recording_keeps_pass_1s_h_for_pass_2(monkeypatch, robot, recording):
+    """batch's study of a whole recording replays pass 1's H from the spill: the same row as computing it again."""
+    from inertia_study.io.fleet import tasks
+    replays = []
+    spill = tasks.spill_inertia
+
+    def counted(n, samples, **kwargs):
+        kept = spill(n, samples, **kwargs)
+        assert kept is not None
+        replay = kept.replay
+        kept.replay = lambda: replays.append(samples) or replay()
+        return kept
+
+    spec = tasks.RobotSpec(spec=ROBOT)
+    monkeypatch.setattr(tasks, "spill_inertia", counted)
+    kept = tasks.study_file(str(recording), robot, tasks.StudySettings(), spec)
+    assert replays == [100]  # 1 s at 100 Hz
+    monkeypatch.setattr(tasks, "spill_inertia", lambda n, samples, **kwargs: None)
+    computed = tasks.study_file(str(recording), robot, tasks.StudySettings(), spec)
+    assert json.dumps(kept, sort_keys=True) == json.dumps(computed, sort_keys=True)

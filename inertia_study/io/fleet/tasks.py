@@ -19,6 +19,7 @@ import resource
 import threading
 import time
 from collections.abc import Mapping
+from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -42,6 +43,7 @@ from inertia_study.errors import InertiaStudyError, TrajectoryError
 from inertia_study.io.fleet import SPLIT_SAMPLES
 from inertia_study.io.readers.robots import load_robot
 from inertia_study.io.readers.trajectories import TrajectoryOptions, limit_messages, load_trajectory
+from inertia_study.io.spill import spill_inertia
 from inertia_study.model.payload import parse_payload, with_payload
 from inertia_study.model.robot import Robot
 from inertia_study.trajectory.trajectory import Trajectory
@@ -149,7 +151,9 @@ def study_file(path: str, robot: Robot, settings: StudySettings, spec: RobotSpec
     if len(ranges) > 1:
         study = study_in_ranges(robot, trajectory, settings, spec, ranges)
     else:
-        study = study_coupling(robot, trajectory, options=settings.coupling, method=settings.method)
+        # pass 1's H kept for pass 2 when the temporary folder has room (else computed again), as `report` does
+        with spill_inertia(robot.n, trajectory.samples) or nullcontext() as spill:
+            study = study_coupling(robot, trajectory, options=settings.coupling, method=settings.method, keep=spill)
     row = recording_row(study, frame=settings.frame, path=path)
     row["notes"] += limits
     row["ranges"] = len(ranges)  # tasks per pass
