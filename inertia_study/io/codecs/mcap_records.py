@@ -412,6 +412,54 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
     return done
 
 
+FOOTER_BYTES = RECORD_HEADER + 8 + 8 + 4  # a Footer record: summary start, summary offset start, summary CRC
+MAX_SUMMARY_BYTES = 1 << 26  # a summary section read for its message counts (a larger one is not read)
+
+
+def summary_message_counts(handle: BinaryIO, size: int) -> dict[str, int]:
+    """Messages per topic as the summary section of a file of ``size`` bytes counts them (Statistics, Channel records).
+
+    For sizing what a reader keeps, not for trusting: empty when the file does not end with
+    a footer and the magic, the summary's CRC differs, it has no Statistics record, or
+    anything of it does not read.
+    ``handle`` is left anywhere.
+    """
+    tail_at = size - FOOTER_BYTES - len(MAGIC)
+    try:
+        handle.seek(tail_at)
+        tail = handle.read(FOOTER_BYTES + len(MAGIC))
+        if len(tail) != FOOTER_BYTES + len(MAGIC) or tail[FOOTER_BYTES:] != MAGIC:
+            return {}
+        opcode, length, summary_start = struct.unpack_from("<BQQ", tail)
+        if opcode != Opcode.FOOTER or length != FOOTER_BYTES - RECORD_HEADER or not len(MAGIC) < summary_start <= tail_at \
+                or tail_at - summary_start > MAX_SUMMARY_BYTES:
+            return {}
+        handle.seek(summary_start)
+        data = handle.read(tail_at - summary_start)
+        (crc,) = struct.unpack_from("<I", tail, FOOTER_BYTES - 4)
+        if crc and crc32(tail[:FOOTER_BYTES - 4], crc32(data)) != crc:
+            return {}
+        topics: dict[int, str] = {}
+        counts: dict[int, int] | None = None
+        position = 0
+        while position + RECORD_HEADER <= len(data):
+            opcode, length = struct.unpack_from("<BQ", data, position)
+            body = position + RECORD_HEADER
+            if opcode == Opcode.CHANNEL:
+                channel = Channel.read(ReadDataStream(io.BytesIO(data[body:body + length])))
+                topics[channel.id] = channel.topic
+            elif opcode == Opcode.STATISTICS:
+                counts = Statistics.read(ReadDataStream(io.BytesIO(data[body:body + length]))).channel_message_counts
+            position = body + length
+    except (*UNREADABLE, OSError):
+        return {}
+    found: dict[str, int] = {}
+    for channel_id, count in (counts or {}).items():
+        if channel_id in topics:
+            found[topics[channel_id]] = found.get(topics[channel_id], 0) + int(count)
+    return found
+
+
 def _drain(queue: deque, done: LinearRead, sink: RecordSink, source: str, *, keep: int = 0, compiled: bool,
            compiled_index: bool = False) -> bool:
     """Walk queued chunks in order until ``keep`` are left; False once one is unreadable (the walk ends)."""
@@ -508,13 +556,13 @@ def read_chunk(body: bytes) -> Chunk:
 _LOCAL = threading.local()  # one zstd decompressor per thread, reused from chunk to chunk
 
 
-def crc32(data) -> int:
-    """The CRC-32 (zlib's, as MCAP uses) of ``data``: ISA-L's, several times as fast as zlib's, when installed."""
+def crc32(data, value: int = 0) -> int:
+    """The CRC-32 (zlib's, as MCAP uses) of ``data``, continuing ``value``: ISA-L's, several times as fast as zlib's, when installed."""
     try:
         from isal.isal_zlib import crc32 as fast
     except ImportError:  # pragma: no cover - isal is a dependency; zlib gives the same numbers
-        return zlib.crc32(data)
-    return fast(data)
+        return zlib.crc32(data, value)
+    return fast(data, value)
 
 
 class UnsupportedChunk(Exception):

@@ -13,6 +13,8 @@ Writing them is :mod:`inertia_study.io.writers.jointstate_mcap`.
 
 from __future__ import annotations
 
+import mmap
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,16 +31,21 @@ from inertia_study.io.codecs.jointstate_cdr import (
     spacing,
 )
 from inertia_study.io.codecs.mcap_records import (
+    COMPILED_WALK_BYTES,
     MAGIC,
     MESSAGE_HEADER,
     METADATA_NAME,
     RECORD_HEADER,
     message_field,
+    message_header_dtype,
     read_linear,
+    summary_message_counts,
 )
 from inertia_study.trajectory.recorded import JointStateSeries, Recording
 
 _FIELDS = ("header_ns", "log_ns", "position", "velocity")
+_DTYPES = {"header_ns": np.int64, "log_ns": np.int64, "position": np.float64, "velocity": np.float64}
+CHANNEL_AT, LOG_TIME_AT = (message_header_dtype(0)[name][1] for name in ("channel_id", "log_time"))
 
 
 @dataclass
@@ -54,6 +61,12 @@ class _Topic:
     pending: dict[int, _Rows] = field(default_factory=dict)  # record length -> its records not decoded yet (this batch)
     pending_count: int = 0
     stores: dict[int, _Rows] = field(default_factory=dict)  # record length -> rows kept from batch to batch
+    last: int = 0  # the layout the compiled pass last decoded
+    expected: int = 0  # messages the file's summary announces: the first layout's first blocks hold as many
+
+    def order(self) -> list[int]:
+        """The layouts to try for a chunk's records: the last one decoded first."""
+        return [self.last] + [k for k in range(len(self.layouts)) if k != self.last]
 
 
 class _Rows:
@@ -85,8 +98,10 @@ class _Rows:
 class _Scanner:
     """Collects schemas, channels and decoded JointState messages from the records."""
 
-    def __init__(self, path: Path, topic: str | None) -> None:
-        self.path, self.wanted = path, topic
+    def __init__(self, path: Path, topic: str | None, *, compiled: bool = False,
+                 expected: dict[str, int] | None = None) -> None:
+        self.path, self.wanted, self.compiled = path, topic, compiled
+        self.expected = expected or {}  # messages per topic the file's summary announces (for sizing, not trusted)
         self.schemas: dict[int, tuple[str, str]] = {}
         self.channels: dict[int, _Topic] = {}
         self.topics: dict[str, _Topic] = {}
@@ -96,7 +111,8 @@ class _Scanner:
 
     def channel(self, record) -> None:
         name, encoding = self.schemas.get(record.schema_id, ("", ""))
-        topic = self.topics.setdefault(record.topic, _Topic(record.topic, name, record.message_encoding))
+        topic = self.topics.setdefault(record.topic, _Topic(record.topic, name, record.message_encoding,
+                                                            expected=self.expected.get(record.topic, 0)))
         self.channels[record.id] = topic
 
     def decodes(self, topic: _Topic) -> bool:
@@ -108,12 +124,19 @@ class _Scanner:
     def messages(self, buffer: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> None:
         """Decode the records of the topics read; other channels are skipped on their channel id.
 
-        Many evenly spaced records (a topic alone) are decoded where they lie; others (a topic
-        interleaved with others) are copied out as rows (one copy per record), grouped by record
-        size, and decoded together once :data:`BATCH` are pending, so that the per-call cost of
-        decoding is spread over many chunks.
+        With :attr:`compiled`, a channel whose records all have a layout already known (and
+        nothing pending) is decoded by one compiled pass straight into its columns
+        (:mod:`inertia_study.io.codecs.jointstate_decode`). Otherwise, many evenly spaced
+        records (a topic alone) are decoded where they lie; others (a topic interleaved with
+        others) are copied out as rows (one copy per record), grouped by record size, and
+        decoded together once :data:`BATCH` are pending, so that the per-call cost of
+        decoding is spread over many chunks. Both routes give the same arrays, in the same
+        order, and decode (or fail) at the same moments.
         """
         if not starts.size:
+            return
+        if self.compiled:
+            self._compiled_messages(buffer, starts, lengths)
             return
         channel = message_field(buffer, starts, "channel_id")
         for cid in np.unique(channel):
@@ -121,18 +144,74 @@ class _Scanner:
             if topic is None or not self.decodes(topic):
                 continue
             pick = channel == cid
-            starts_, lengths_ = starts[pick], lengths[pick]
-            if len(starts_) >= BATCH // 16 and evenly_spaced(starts_, lengths_):
-                self.flush(topic)  # what is pending comes first
-                self._decode(topic, buffer, starts_, lengths_)  # a run of one topic: decoded where it lies
+            self._channel(topic, buffer, starts[pick], lengths[pick])
+
+    def _channel(self, topic: _Topic, buffer: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> None:
+        """The numpy route for the records of one channel of ``topic`` at ``starts``."""
+        if len(starts) >= BATCH // 16 and evenly_spaced(starts, lengths):
+            self.flush(topic)  # what is pending comes first
+            self._decode(topic, buffer, starts, lengths)  # a run of one topic: decoded where it lies
+            return
+        for length, at in by_length(starts, lengths):
+            if length not in topic.pending:
+                topic.pending[length] = topic.stores.setdefault(length, _Rows(RECORD_HEADER + length))
+            topic.pending[length].append(record_rows(buffer, at, length))
+            topic.pending_count += len(at)
+        if topic.pending_count >= BATCH:
+            self.flush(topic)
+
+    def _compiled_messages(self, buffer: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> None:
+        """:meth:`messages` with the compiled pass where it applies, channel by channel in ascending id as the numpy route goes."""
+        channel = None
+        for cid, topic in sorted(self.channels.items()):
+            if not self.decodes(topic):
                 continue
-            for length, at in by_length(starts_, lengths_):
-                if length not in topic.pending:
-                    topic.pending[length] = topic.stores.setdefault(length, _Rows(RECORD_HEADER + length))
-                topic.pending[length].append(record_rows(buffer, at, length))
-                topic.pending_count += len(at)
-            if topic.pending_count >= BATCH:
-                self.flush(topic)
+            if not topic.pending and topic.layouts and self._compiled_channel(topic, cid, buffer, starts, lengths):
+                continue
+            if channel is None:
+                channel = message_field(buffer, starts, "channel_id")
+            pick = channel == cid
+            if pick.any():
+                self._channel(topic, buffer, starts[pick], lengths[pick])
+
+    def _compiled_channel(self, topic: _Topic, cid: int, buffer: np.ndarray, starts: np.ndarray,
+                          lengths: np.ndarray) -> bool:
+        """Decode the records of channel ``cid`` by the compiled pass; False when they are not all of one known layout.
+
+        Called only when ``topic`` has nothing pending (no record of it waits to be decoded
+        before these). The batch count and the flushes then follow what the numpy route does
+        with the same records, so that new layouts are found, and bad messages reported, at
+        the same moments and in the same order as there.
+        """
+        from inertia_study.io.codecs.jointstate_decode import FULL, decode_channel
+
+        for index in topic.order():
+            layout, parts = topic.layouts[index], topic.parts[index]
+            shapes = {"header_ns": (), "log_ns": (), "position": (len(layout.names),), "velocity": (len(layout.names),)}
+            found, bad = 0, FULL
+            for rows in (0, len(starts)):  # in the room left, else in new blocks
+                outputs = tuple(parts[key].space(rows, shapes[key], _DTYPES[key]) for key in _FIELDS)
+                found, bad, even = decode_channel(buffer, starts, lengths, channel=cid, layout=layout,
+                                                  channel_at=CHANNEL_AT, log_at=LOG_TIME_AT, payload_at=MESSAGE_HEADER,
+                                                  record_header=RECORD_HEADER, outputs=outputs)
+                if bad != FULL:
+                    break
+            if found == 0:
+                return True
+            if bad >= 0:
+                continue
+            for key in _FIELDS:
+                parts[key].commit(found)
+            topic.count += found
+            topic.last = index
+            if found >= BATCH // 16 and even:
+                self.flush(topic)  # the numpy route decodes such a run where it lies (after what is pending: nothing)
+            else:
+                topic.pending_count += found  # counted as pending, so that the batch closes where it would
+                if topic.pending_count >= BATCH:
+                    self.flush(topic)
+            return True
+        return False
 
     def flush(self, topic: _Topic | None = None) -> None:
         """Decode the pending records of ``topic`` (default: of every topic), one record size after the other."""
@@ -160,7 +239,8 @@ class _Scanner:
             same[first] = True  # its own layout, by construction
             picked, known = _subset(offsets, same, step)
             header, position, velocity = decode(buffer, picked, layout, step=known)
-            parts = topic.parts.setdefault(topic.layouts.index(layout), {k: _Column() for k in _FIELDS})
+            expected = 0 if topic.parts else topic.expected  # the first layout found: most likely the only one
+            parts = topic.parts.setdefault(topic.layouts.index(layout), {k: _Column(expected) for k in _FIELDS})
             for key, values in zip(_FIELDS, (header, log[same], position, velocity)):
                 parts[key].append(values)
             topic.count += int(same.sum())
@@ -226,8 +306,11 @@ def check_magic(path: Path) -> tuple[int, bool]:
     return size, tail == MAGIC
 
 
-def scan(path: Path, topic: str | None) -> tuple[_Scanner, str | None]:
+def scan(path: Path, topic: str | None, *, compiled: bool | None = None) -> tuple[_Scanner, str | None]:
     """Read every complete record of ``path``; the scanner, and a note if the file is cut short.
+
+    ``compiled``: decode the JointState records by the compiled pass where it applies
+    (default: when the records are walked compiled too, numba's start-up then paid anyway).
 
     A file that ends with the MCAP magic was written to its end, so a record there that
     cannot be read is corruption, not a cut: an error with its byte offset. A file without
@@ -238,8 +321,12 @@ def scan(path: Path, topic: str | None) -> tuple[_Scanner, str | None]:
 
     """
     size, closed = check_magic(path)
-    scanner = _Scanner(path, topic)
+    if compiled is None:
+        compiled = size >= COMPILED_WALK_BYTES or "numba" in sys.modules
     with path.open("rb", buffering=1 << 20) as handle:
+        expected = summary_message_counts(handle, size) if closed else {}
+        most = size // LEAST_MESSAGE_BYTES
+        scanner = _Scanner(path, topic, compiled=compiled, expected={k: min(n, most) for k, n in expected.items()})
         handle.seek(len(MAGIC))
         done = read_linear(handle, size, scanner, source=str(path))
     scanner.flush()
@@ -283,6 +370,7 @@ def read_recording(path: Path, topic: str | None = None) -> Recording:
     return Recording(topic=chosen.name, series=tuple(series), source=str(path), notes=(cut,) if cut else ())
 
 
+LEAST_MESSAGE_BYTES = 16  # file bytes per message below which the summary's message count is not believed
 BLOCK_BYTES = 32 << 20  # decoded values are kept in blocks of this size: above glibc's largest mmap threshold
 
 
@@ -295,7 +383,8 @@ class _Column:
     that large always get their own mapping, returned to the system when freed.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, expected: int = 0) -> None:
+        self.expected = expected  # values expected in all (the file's statistics): the size of the first block
         self.blocks: list[np.ndarray] = []
         self.filled = 0  # rows used in the last block
         self.absent = False  # the field is None (velocities a layout lacks)
@@ -308,14 +397,41 @@ class _Column:
         at = 0
         while at < len(values):
             if not self.blocks or self.filled == len(self.blocks[-1]):
-                row = max(values.itemsize * int(np.prod(values.shape[1:])), 1)
-                self.blocks.append(np.empty((max(BLOCK_BYTES // row, len(values) - at), *values.shape[1:]), values.dtype))
+                self.blocks.append(self._block(len(values) - at, values.shape[1:], values.dtype))
                 self.filled = 0
             block = self.blocks[-1]
             count = min(len(values) - at, len(block) - self.filled)
             block[self.filled:self.filled + count] = values[at:at + count]
             self.filled += count
             at += count
+
+    def space(self, rows: int, shape: tuple[int, ...], dtype: type) -> np.ndarray:
+        """The room after the values held, to write into (then :meth:`commit`): at least ``rows`` values of ``shape``.
+
+        The room left in the last block when it has any and ``rows`` is 0; else the last block
+        is closed where it is filled and a new one holds the room. An absent field gets
+        ``(0, *shape)``.
+        """
+        if self.absent:
+            return np.empty((0, *shape), dtype)
+        if self.blocks and (len(self.blocks[-1]) - self.filled < max(rows, 1)):
+            self.blocks[-1] = self.blocks[-1][:self.filled]
+            self.blocks.append(self._block(rows, shape, dtype))
+            self.filled = 0
+        elif not self.blocks:
+            self.blocks.append(self._block(rows, shape, dtype))
+        return self.blocks[-1][self.filled:]
+
+    def _block(self, rows: int, shape: tuple[int, ...], dtype) -> np.ndarray:
+        """A new block for at least ``rows`` values: :data:`BLOCK_BYTES`, or the expected count for the first."""
+        row = max(np.dtype(dtype).itemsize * int(np.prod(shape)), 1)
+        first = self.expected if not self.blocks else 0
+        return mapped((max(BLOCK_BYTES // row, rows, first), *shape), dtype)
+
+    def commit(self, rows: int) -> None:
+        """Keep ``rows`` values written into the last :meth:`space`."""
+        if not self.absent:
+            self.filled += rows
 
     def take_optional(self) -> np.ndarray | None:
         """:meth:`take`, or None for a field absent in this layout (velocity)."""
@@ -327,7 +443,7 @@ class _Column:
         if len(blocks) == 1 and self.filled == len(blocks[0]):
             return blocks[0]
         total = sum(len(b) for b in blocks[:-1]) + self.filled
-        whole = np.empty((total, *blocks[0].shape[1:]), blocks[0].dtype)
+        whole = mapped((total, *blocks[0].shape[1:]), blocks[0].dtype)
         row = 0
         blocks.reverse()
         while blocks:
@@ -337,6 +453,19 @@ class _Column:
             row += count
             del block
         return whole
+
+
+def mapped(shape: tuple[int, ...], dtype) -> np.ndarray:
+    """``np.empty(shape, dtype)`` in its own anonymous mapping, in pages of 4 kB.
+
+    numpy asks for huge pages for large arrays; where the kernel then compacts memory to
+    find them (``defrag`` set to ``madvise``, a page cache full of the bag), each 2 MB page
+    fault stalls for milliseconds: 1-3 s of system time for the 400 MB of an hour at 1 kHz,
+    measured here, against about 0.1 s for the small pages' faults. The mapping is let go
+    with the last array that views it.
+    """
+    count = int(np.prod(shape))
+    return np.frombuffer(mmap.mmap(-1, max(count * np.dtype(dtype).itemsize, 1)), dtype, count=count).reshape(shape)
 
 
 def choose_topic(scanner: _Scanner, topic: str | None, path: Path) -> _Topic:
