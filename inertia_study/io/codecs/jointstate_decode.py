@@ -22,6 +22,7 @@ the reader walks compiled.
 from __future__ import annotations
 
 import sys
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -152,11 +153,17 @@ def decode_channel(buffer: np.ndarray, starts: np.ndarray, lengths: np.ndarray, 
         if array.dtype.itemsize != 8 or array.shape[1:] != shape or not array.flags.c_contiguous:
             raise ValueError(f"outputs of 8-byte values, C-contiguous, shaped (c, *{shape}), expected: {array.shape}")
     capacity = min(len(array) for array, _ in shapes)
-    count_at = np.array([at for at, _ in layout.counts], np.int64)
-    counts = np.array([count for _, count in layout.counts], np.uint32)
-    key = np.frombuffer(layout.key, np.uint8)
+    key, count_at, counts = _constants(layout)
     found, bad, even = _decode(
         buffer, starts, lengths, np.uint16(channel), channel_at, log_at, payload_at,
-        payload_at - record_header + layout.length, key, count_at, counts, layout.position, -1 if layout.velocity is None else layout.velocity, header_ns, log_ns,
+        payload_at - record_header + layout.length, key, count_at, counts, layout.position,
+        -1 if layout.velocity is None else layout.velocity, header_ns, log_ns,
         position.reshape(-1).view(np.uint64), velocity.reshape(-1).view(np.uint64), capacity)
     return int(found), int(bad), bool(even)
+
+
+@lru_cache(maxsize=64)
+def _constants(layout: Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The bytes a layout fixes, the offsets of its sequence lengths and their values, as arrays (once per layout)."""
+    return (np.frombuffer(layout.key, np.uint8), np.array([at for at, _ in layout.counts], np.int64),
+            np.array([count for _, count in layout.counts], np.uint32))

@@ -624,6 +624,9 @@ def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False, 
 
     """
     opcodes, starts, lengths = record_boundaries(buffer, compiled=compiled, indexes=indexes, compiled_index=compiled_index)
+    if opcodes.size and not (opcodes != Opcode.MESSAGE).any():  # messages only, the usual chunk: no masks to take
+        sink.messages(buffer, starts, lengths)
+        return
     for k in np.flatnonzero((opcodes == Opcode.SCHEMA) | (opcodes == Opcode.CHANNEL)).tolist():
         opcode, at = int(opcodes[k]), int(starts[k])
         parsed = _parse(opcode, buffer[at + RECORD_HEADER:at + RECORD_HEADER + int(lengths[k])].tobytes())
@@ -755,6 +758,8 @@ def indexed_boundaries(buffer: np.ndarray, indexes: Sequence[bytes], *, compiled
         if np.any(lengths > size) or np.any((opcodes == Opcode.MESSAGE) & (lengths < MESSAGE_BODY)):
             return None
         lengths = lengths.astype(np.int64)
+    if compiled and not gaps.size:
+        return opcodes, starts, lengths
     ends = starts + RECORD_HEADER + lengths
     bounds = np.concatenate([[0], ends])  # where each record ends, or the chunk starts
     nexts = np.concatenate([starts, [size]])  # where the next indexed record starts, or the chunk ends

@@ -388,6 +388,8 @@ class _Column:
         self.blocks: list[np.ndarray] = []
         self.filled = 0  # rows used in the last block
         self.absent = False  # the field is None (velocities a layout lacks)
+        self.mapping: mmap.mmap | None = None  # the last block's memory
+        self.populated = 0  # bytes of it whose pages are in place
 
     def append(self, values: np.ndarray | None) -> None:
         """Add ``(m, ...)`` values (or None: the field is absent)."""
@@ -426,12 +428,19 @@ class _Column:
         """A new block for at least ``rows`` values: :data:`BLOCK_BYTES`, or the expected count for the first."""
         row = max(np.dtype(dtype).itemsize * int(np.prod(shape)), 1)
         first = self.expected if not self.blocks else 0
-        return mapped((max(BLOCK_BYTES // row, rows, first), *shape), dtype)
+        block, self.mapping = mapping((max(BLOCK_BYTES // row, rows, first), *shape), dtype)
+        self.populated = 0
+        return block
 
     def commit(self, rows: int) -> None:
-        """Keep ``rows`` values written into the last :meth:`space`."""
-        if not self.absent:
-            self.filled += rows
+        """Keep ``rows`` values written into the last :meth:`space`; the pages of the next ones are put in place."""
+        if self.absent:
+            return
+        self.filled += rows
+        block = self.blocks[-1]
+        end = self.filled * block.itemsize * int(np.prod(block.shape[1:]))
+        if end + POPULATE_BYTES // 2 > self.populated and self.mapping is not None:
+            self.populated = populate(self.mapping, self.populated, end + POPULATE_BYTES)
 
     def take_optional(self) -> np.ndarray | None:
         """:meth:`take`, or None for a field absent in this layout (velocity)."""
@@ -456,16 +465,42 @@ class _Column:
 
 
 def mapped(shape: tuple[int, ...], dtype) -> np.ndarray:
-    """``np.empty(shape, dtype)`` in its own anonymous mapping, in pages of 4 kB.
+    """``np.empty(shape, dtype)`` in its own anonymous mapping, in pages of 4 kB: see :func:`mapping`."""
+    return mapping(shape, dtype)[0]
+
+
+def mapping(shape: tuple[int, ...], dtype) -> tuple[np.ndarray, mmap.mmap]:
+    """An array like ``np.empty(shape, dtype)`` in its own anonymous mapping, in pages of 4 kB; and the mapping.
 
     numpy asks for huge pages for large arrays; where the kernel then compacts memory to
     find them (``defrag`` set to ``madvise``, a page cache full of the bag), each 2 MB page
     fault stalls for milliseconds: 1-3 s of system time for the 400 MB of an hour at 1 kHz,
-    measured here, against about 0.1 s for the small pages' faults. The mapping is let go
-    with the last array that views it.
+    measured here, against about 0.3 s for the small pages' faults (0.2 s put in place
+    ahead by :func:`populate`). The mapping is let go with the last array that views it.
     """
     count = int(np.prod(shape))
-    return np.frombuffer(mmap.mmap(-1, max(count * np.dtype(dtype).itemsize, 1)), dtype, count=count).reshape(shape)
+    memory = mmap.mmap(-1, max(count * np.dtype(dtype).itemsize, 1))
+    return np.frombuffer(memory, dtype, count=count).reshape(shape), memory
+
+
+POPULATE_BYTES = 4 << 20  # pages of a block put in place ahead of the values written
+_POPULATE_WRITE = getattr(mmap, "MADV_POPULATE_WRITE", 23)  # Linux 5.14 and later
+_populating = [sys.platform == "linux"]
+
+
+def populate(memory: mmap.mmap, start: int, end: int) -> int:
+    """Put the pages of ``memory[start:end]`` in place in one call (no fault per page); where they now end.
+
+    Where the kernel does not have it, nothing is done (the pages come with their faults).
+    """
+    end = min(end, len(memory))
+    start -= start % mmap.PAGESIZE
+    if _populating[0] and end > start:
+        try:
+            memory.madvise(_POPULATE_WRITE, start, end - start)
+        except OSError:
+            _populating[0] = False
+    return end
 
 
 def choose_topic(scanner: _Scanner, topic: str | None, path: Path) -> _Topic:
