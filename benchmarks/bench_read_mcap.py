@@ -122,6 +122,7 @@ def read(path: Path) -> dict:
     assert all(np.array_equal(a, b) for a, b in zip(arrays, back))
     del back
     building = build_reference(trajectory)
+    decoding = decode_reference(path, trajectory)
     return {
         "messages": messages,
         "decode_s": decoded - begin,
@@ -137,7 +138,27 @@ def read(path: Path) -> dict:
         "derivatives": trajectory.derivatives,
         "notes": list(trajectory.notes),
         **building,
+        **decoding,
     }
+
+
+def decode_reference(path: Path, trajectory) -> dict:
+    """Decode the file again by the numpy route (no compiled decoding pass), timed, and compare it bit for bit.
+
+    After the timed read, in the same process (numba started, the file in the page cache):
+    the payloads decoded by numpy gathers as before the compiled pass, the records still
+    found as the timed read found them. Positions and velocities are compared with the
+    trajectory's (the recording's own arrays when its joints are the model's in order).
+    """
+    from inertia_study.io.readers.jointstate_mcap import read_recording
+
+    begin = time.perf_counter()
+    recording = read_recording(path, "/joint_states", compiled=False)
+    seconds = time.perf_counter() - begin
+    series = recording.series
+    same = (len(series) == 1 and series[0].position.tobytes() == trajectory.q.tobytes()
+            and series[0].velocity is not None and series[0].velocity.tobytes() == trajectory.qd.tobytes())
+    return {"decode_numpy_s": seconds, "decode_same": same}
 
 
 def build_reference(trajectory) -> dict:
@@ -217,6 +238,10 @@ def main() -> None:
             print(f"        building the trajectory again, warm: {r['build_s']:.2f} s, the numpy route "
                   f"{r['build_numpy_s']:.2f} s ({r['build_numpy_s'] / r['build_s']:.1f} x; "
                   f"{'the same arrays bit for bit' if r['build_same'] else 'ARRAYS DIFFER'})")
+        if "decode_numpy_s" in r:
+            print(f"        decoding again by the numpy route (no compiled pass), warm: {r['decode_numpy_s']:.2f} s "
+                  f"({r['decode_numpy_s'] / r['decode_s']:.1f} x the timed decode; "
+                  f"{'the same positions and velocities bit for bit' if r['decode_same'] else 'VALUES DIFFER'})")
         for note in r["notes"]:
             print(f"        note: {note}")
 

@@ -33,7 +33,7 @@ import threading
 import zlib
 from collections import deque
 from collections.abc import Iterator, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, BinaryIO, Protocol
 
@@ -351,7 +351,8 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
     corrupt one is the caller's to judge (a file that ends with the magic was not cut).
 
     Chunks are decompressed and checked on :data:`DECOMPRESS_THREADS` threads (zstd, lz4
-    and crc32 release the GIL), up to :data:`_AHEAD` ahead, and handed to ``sink`` in file
+    and crc32 release the GIL), up to :data:`_AHEAD` ahead, their record tables found there
+    too (once the MessageIndex records after each are read), and handed to ``sink`` in file
     order from this thread.
 
     Raises:
@@ -364,52 +365,77 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
     compiled_index = size >= COMPILED_INDEX_BYTES or "numba" in sys.modules
     done = LinearRead()
     pending: list[bytes] = []
-    queue: deque[tuple[int, int, Future | None, list[bytes] | None]] = deque()  # (start, end, chunk, its indexes)
+    queue: deque[list] = deque()  # [start, end, its task or None, its indexes or None, its body until submitted]
     indexes: list[bytes] | None = None  # bodies of the MessageIndex records after the last chunk read
+    waiting: list | None = None  # the last chunk read, submitted once the MessageIndex records after it are read
     position = done.good  # where the next record starts (done.good lags behind while chunks are queued)
     with ThreadPoolExecutor(max_workers=DECOMPRESS_THREADS, thread_name_prefix="mcap-read") as pool:
+
+        def submit() -> None:
+            nonlocal waiting
+            if waiting is not None:
+                entry, waiting = waiting, None
+                entry[2] = pool.submit(_chunk_table, entry[4], entry[3], compiled=compiled, compiled_index=compiled_index)
+                entry[4] = None
+
         try:
             while not done.footer:
                 head = handle.read(RECORD_HEADER)
                 if len(head) < RECORD_HEADER:
-                    if _drain(queue, done, sink, source, compiled=compiled, compiled_index=compiled_index) and (head or position < size):
+                    submit()
+                    if _drain(queue, done, sink, source) and (head or position < size):
                         done.stopped = f"a record header cut short at byte {position} ({size - position} bytes left)"
                     break
                 opcode, length = struct.unpack("<BQ", head)
                 end = position + RECORD_HEADER + length
                 if end > size:
-                    if _drain(queue, done, sink, source, compiled=compiled, compiled_index=compiled_index):
+                    submit()
+                    if _drain(queue, done, sink, source):
                         done.stopped = (f"the record at byte {position} (opcode {opcode:#04x}) claims {length} "
                                         f"bytes, {end - size} more than the file has")
                     break
                 if opcode == Opcode.MESSAGE_INDEX and indexes is not None and length <= MAX_INDEX_BYTES:
                     indexes.append(handle.read(length))  # where the chunk's messages start: its walk needs no loop
-                    queue.append((position, end, None, None))
-                elif opcode not in _PARSED:
+                    queue.append([position, end, None, None, None])
+                    position = end
+                    continue
+                submit()  # the chunk's indexes are all read
+                if opcode not in _PARSED:
                     handle.seek(length, io.SEEK_CUR)
-                    queue.append((position, end, None, None))
+                    queue.append([position, end, None, None, None])
                     indexes = None
                 elif opcode == Opcode.CHUNK:
                     indexes = []
-                    queue.append((position, end, pool.submit(_parse, opcode, handle.read(length)), indexes))
-                    if len(queue) > _AHEAD and not _drain(queue, done, sink, source, keep=_AHEAD, compiled=compiled,
-                                                          compiled_index=compiled_index):
+                    waiting = [position, end, None, indexes, handle.read(length)]
+                    queue.append(waiting)
+                    if len(queue) > _AHEAD and not _drain(queue, done, sink, source, keep=_AHEAD):
                         break
                 else:
                     indexes = None
-                    if not _drain(queue, done, sink, source, compiled=compiled, compiled_index=compiled_index) or not _record(
+                    if not _drain(queue, done, sink, source) or not _record(
                             opcode, head, handle.read(length), position, done, sink, pending):
                         break
                     done.good = end
                 position = end
             else:
-                _drain(queue, done, sink, source, compiled=compiled, compiled_index=compiled_index)
+                _drain(queue, done, sink, source)
         finally:
-            for _, _, future, _ in queue:
+            for _, _, future, _, _ in queue:
                 if future is not None:
                     future.cancel()
     _hand_over(pending, sink)
     return done
+
+
+def _chunk_table(body: bytes, indexes: list[bytes], *, compiled: bool, compiled_index: bool) -> tuple[
+        np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """A chunk record's decompressed records and their :func:`record_boundaries`: the work of a reading thread.
+
+    Right after its decompression the chunk is still in this core's caches: the record
+    table costs less here than later on the caller's thread, which it also leaves free.
+    """
+    buffer = _parse(Opcode.CHUNK, body)
+    return buffer, record_boundaries(buffer, compiled=compiled, indexes=indexes, compiled_index=compiled_index)
 
 
 FOOTER_BYTES = RECORD_HEADER + 8 + 8 + 4  # a Footer record: summary start, summary offset start, summary CRC
@@ -460,14 +486,14 @@ def summary_message_counts(handle: BinaryIO, size: int) -> dict[str, int]:
     return found
 
 
-def _drain(queue: deque, done: LinearRead, sink: RecordSink, source: str, *, keep: int = 0, compiled: bool,
-           compiled_index: bool = False) -> bool:
-    """Walk queued chunks in order until ``keep`` are left; False once one is unreadable (the walk ends)."""
+def _drain(queue: deque, done: LinearRead, sink: RecordSink, source: str, *, keep: int = 0) -> bool:
+    """Hand queued chunks to ``sink`` in order until ``keep`` are left; False once one is unreadable (the walk ends)."""
     while len(queue) > keep:
-        start, end, future, indexes = queue.popleft()
+        start, end, future, _, _ = queue.popleft()
         if future is not None:
             try:
-                walk_chunk(future.result(), sink, compiled=compiled, indexes=indexes, compiled_index=compiled_index)
+                buffer, table = future.result()
+                walk_chunk(buffer, sink, table=table)
             except UnsupportedChunk as err:
                 raise TrajectoryError(f"{source}: the chunk at byte {start}: {err}") from None
             except TrajectoryError:
@@ -610,12 +636,12 @@ def decompress(chunk: Chunk) -> np.ndarray:
 
 
 def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False, indexes: Sequence[bytes] = (),
-               compiled_index: bool = False) -> None:
+               compiled_index: bool = False, table: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> None:
     """Walk the records of a decompressed chunk.
 
     The record boundaries come from :func:`record_boundaries` (``compiled``: the compiled
     walk from the first record; ``indexes``: the chunk's MessageIndex records), whatever the mix of record
-    sizes; schema and channel records are parsed by mcap and handed over first, then every
+    sizes, unless ``table`` already holds them; schema and channel records are parsed by mcap and handed over first, then every
     message record in one vectorised batch. Records of other channels are handed over as
     offsets only: what the sink does not decode costs nothing more.
 
@@ -623,7 +649,9 @@ def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False, 
         CorruptRecord: a record's length runs past the chunk's end (nothing is handed over).
 
     """
-    opcodes, starts, lengths = record_boundaries(buffer, compiled=compiled, indexes=indexes, compiled_index=compiled_index)
+    if table is None:
+        table = record_boundaries(buffer, compiled=compiled, indexes=indexes, compiled_index=compiled_index)
+    opcodes, starts, lengths = table
     if opcodes.size and not (opcodes != Opcode.MESSAGE).any():  # messages only, the usual chunk: no masks to take
         sink.messages(buffer, starts, lengths)
         return

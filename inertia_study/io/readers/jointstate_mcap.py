@@ -342,19 +342,22 @@ def scan(path: Path, topic: str | None, *, compiled: bool | None = None) -> tupl
                      f"chunk(s); the last {lost} bytes ({100.0 * lost / size:.3g}% of the file) were lost")
 
 
-def read_recording(path: Path, topic: str | None = None) -> Recording:
+def read_recording(path: Path, topic: str | None = None, *, compiled: bool | None = None) -> Recording:
     """The JointState messages of one topic of a rosbag2 MCAP file.
 
     Args:
         path: the ``.mcap`` file.
         topic: the topic; default the only JointState topic of the file.
+        compiled: decode by the compiled pass where it applies (default: files whose
+            records are walked compiled anyway); False for the numpy route alone (the
+            same arrays, for comparisons).
 
     Raises:
         TrajectoryError: not MCAP, no (or several) JointState topics, a topic of another
             type, or payloads that are not valid JointState messages.
 
     """
-    scanner, cut = scan(path, topic)
+    scanner, cut = scan(path, topic, compiled=compiled)
     try:
         chosen = choose_topic(scanner, topic, path)
     except TrajectoryError as err:
