@@ -38,10 +38,10 @@ def bit_patterns(rng, shape):
 COUNTS: dict[str, int] = {}  # messages per topic in the last bag written
 
 
-def write_bag(path, *, chunk_size=2048, bad_at=None, bad="count"):
+def write_bag(path, *, chunk_size=2048, bad_at=None, bad="count", phases=PHASES, layouts=LAYOUTS):
     """The bag described above; what was written on /joint_states: ``{layout: (stamps, log times, q, qd)}``."""
     rng = np.random.default_rng(3)
-    written: dict[str, list] = {name: [] for name in LAYOUTS}
+    written: dict[str, list] = {name: [] for name in layouts}
     COUNTS.update({"/joint_states": 0, "/tf": 0, "/left_arm/joint_states": 0})
     with path.open("wb") as handle:
         writer = McapWriter(handle, chunk_size=chunk_size)
@@ -52,10 +52,10 @@ def write_bag(path, *, chunk_size=2048, bad_at=None, bad="count"):
         tf = writer.register_channel("/tf", "cdr", writer.register_schema("tf2_msgs/msg/TFMessage", "ros2msg", b""))
         arm = writer.register_channel("/left_arm/joint_states", "cdr", schema)
         k = 0
-        for names, count, interleaved in PHASES:
+        for names, count, interleaved in phases:
             for i in range(count):
                 name = names[i % len(names)]
-                frame_id, has_velocity = LAYOUTS[name]
+                frame_id, has_velocity = layouts[name]
                 stamp = T0 + k * 1_000_000 + int(rng.integers(-5000, 5000))
                 log = stamp + 300_000 if k != 777 else 2**63 + 5  # one log time past int64: read as numpy casts it
                 q, qd = bit_patterns(rng, (1, 3)), bit_patterns(rng, (1, 3))
@@ -119,14 +119,10 @@ def commits(monkeypatch):
     return count
 
 
-@pytest.mark.parametrize("batch", [64, 512])
+@pytest.mark.parametrize("batch", [64, 512, 1 << 16])
 @pytest.mark.parametrize("topic", ["/joint_states", None])
 def test_the_compiled_route_gives_the_numpy_routes_arrays(tmp_path, monkeypatch, commits, batch, topic):
-    """Same layouts, same order, same bytes; batches of 64 and 512 messages (the runs alone decoded where they lie).
-
-    A topic's first batch (the reader's is 65536 messages) goes the numpy route, where its
-    layouts are found: so here batches are small, for the compiled route to take over.
-    """
+    """Same layouts, same order, same bytes; batches of 64 and 512 messages (the runs alone decoded where they lie), and the reader's."""
     monkeypatch.setattr(jointstate_mcap, "BATCH", batch)
     path, _ = write_bag(tmp_path / "bag.mcap")
     plain = decoded(path, topic, compiled=False)
@@ -232,3 +228,25 @@ def test_outputs_without_room_are_full_not_overrun():
     found, bad, even = jointstate_decode.decode_channel(buffer, starts, lengths, channel=2, layout=layout, channel_at=9,
                                                         log_at=15, payload_at=31, record_header=9, outputs=outputs)
     assert (found, bad) == (0, -1)
+
+
+def test_layouts_are_found_in_the_order_the_numpy_route_finds_them(tmp_path, monkeypatch, commits):
+    """A first layout decoded provisionally, then a chunk with a shorter new layout and one of the first's size.
+
+    The numpy route decodes a batch one record size after the other in the order the sizes
+    were first pending: the first layout's size (its records, though decoded by the compiled
+    pass, count as pending), so the new layout of that size comes second and the shorter one
+    third, not by size nor by first appearance.
+    """
+    layouts = {"a": ("base", True), "y": ("bas2", True), "x": ("", True)}
+    phases = [("a", 300, True), ("xy", 40, True), ("a", 300, True)]
+    path, _ = write_bag(tmp_path / "order.mcap", phases=phases, layouts=layouts)
+    plain = decoded(path, "/joint_states", compiled=False)
+    fast = decoded(path, "/joint_states", compiled=True)
+    assert commits[0] > 10
+    assert_same(fast, plain)
+    sizes = {frame: size for _, frame, size, _ in fast["/joint_states"]}
+    assert sizes["bas2"] == sizes["base"] > sizes[""]
+    assert [frame for _, frame, _, _ in fast["/joint_states"]] == ["base", "bas2", ""]
+    monkeypatch.setattr(jointstate_mcap, "BATCH", 64)  # batches that close before the new layouts: found as they come
+    assert_same(decoded(path, "/joint_states", compiled=True), decoded(path, "/joint_states", compiled=False))

@@ -13,6 +13,7 @@ Writing them is :mod:`inertia_study.io.writers.jointstate_mcap`.
 
 from __future__ import annotations
 
+import math
 import mmap
 import sys
 from dataclasses import dataclass, field
@@ -62,6 +63,8 @@ class _Topic:
     pending_count: int = 0
     stores: dict[int, _Rows] = field(default_factory=dict)  # record length -> rows kept from batch to batch
     last: int = 0  # the layout the compiled pass last decoded
+    seen: dict[int, None] = field(default_factory=dict)  # record lengths in the order they were first pending (this batch)
+    provisional: tuple[Layout, dict[str, _Column]] | None = None  # the first layout, while its first batch is decoded
     expected: int = 0  # messages the file's summary announces: the first layout's first blocks hold as many
 
     def order(self) -> list[int]:
@@ -156,6 +159,7 @@ class _Scanner:
             if length not in topic.pending:
                 topic.pending[length] = topic.stores.setdefault(length, _Rows(RECORD_HEADER + length))
             topic.pending[length].append(record_rows(buffer, at, length))
+            topic.seen.setdefault(length)
             topic.pending_count += len(at)
         if topic.pending_count >= BATCH:
             self.flush(topic)
@@ -166,27 +170,57 @@ class _Scanner:
         for cid, topic in sorted(self.channels.items()):
             if not self.decodes(topic):
                 continue
-            if not topic.pending and topic.layouts and self._compiled_channel(topic, cid, buffer, starts, lengths):
-                continue
+            if not topic.pending:
+                if not topic.layouts and topic.provisional is None:
+                    if channel is None:
+                        channel = message_field(buffer, starts, "channel_id")
+                    topic.provisional = self._first_layout(topic, buffer, starts, lengths, channel == cid)
+                if self._compiled_channel(topic, cid, buffer, starts, lengths):
+                    continue
             if channel is None:
                 channel = message_field(buffer, starts, "channel_id")
             pick = channel == cid
             if pick.any():
                 self._channel(topic, buffer, starts[pick], lengths[pick])
 
+    def _first_layout(self, topic: _Topic, buffer: np.ndarray, starts: np.ndarray, lengths: np.ndarray,
+                      pick: np.ndarray) -> tuple[Layout, dict[str, _Column]] | None:
+        """The layout of the first record picked, with new columns for it (not yet the topic's); None if it has none.
+
+        The first batch of a topic is decoded in this layout while every record has it: the
+        numpy route would find it first of all when it decodes the batch (its record size is
+        the first pending, and its first record the first of that size), so it becomes the
+        topic's first layout at the batch's end (:meth:`flush`), as there. A message that
+        does not parse is left for the numpy route to report at that moment.
+        """
+        first = np.flatnonzero(pick)
+        if not first.size:
+            return None
+        at = int(starts[first[0]]) + MESSAGE_HEADER
+        payload = buffer[at:at + int(lengths[first[0]]) - (MESSAGE_HEADER - RECORD_HEADER)].tobytes()
+        try:
+            layout = parse_layout(payload)
+        except TrajectoryError:
+            return None
+        parts = {k: _Column(topic.expected) for k in _FIELDS}
+        parts["velocity"].absent = not layout.has_velocity
+        return layout, parts
+
     def _compiled_channel(self, topic: _Topic, cid: int, buffer: np.ndarray, starts: np.ndarray,
                           lengths: np.ndarray) -> bool:
         """Decode the records of channel ``cid`` by the compiled pass; False when they are not all of one known layout.
 
         Called only when ``topic`` has nothing pending (no record of it waits to be decoded
-        before these). The batch count and the flushes then follow what the numpy route does
-        with the same records, so that new layouts are found, and bad messages reported, at
-        the same moments and in the same order as there.
+        before these). The batch count, the order in which record sizes were first pending and
+        the flushes then follow what the numpy route does with the same records, so that new
+        layouts are found, and bad messages reported, at the same moments and in the same
+        order as there.
         """
         from inertia_study.io.codecs.jointstate_decode import FULL, decode_channel
 
-        for index in topic.order():
-            layout, parts = topic.layouts[index], topic.parts[index]
+        candidates = [topic.provisional] if topic.provisional is not None else [
+            (topic.layouts[index], topic.parts[index]) for index in topic.order()]
+        for number, (layout, parts) in enumerate(candidates):
             shapes = {"header_ns": (), "log_ns": (), "position": (len(layout.names),), "velocity": (len(layout.names),)}
             found, bad = 0, FULL
             for rows in (0, len(starts)):  # in the room left, else in new blocks
@@ -203,24 +237,38 @@ class _Scanner:
             for key in _FIELDS:
                 parts[key].commit(found)
             topic.count += found
-            topic.last = index
+            if topic.provisional is None:
+                topic.last = topic.order()[number]
             if found >= BATCH // 16 and even:
                 self.flush(topic)  # the numpy route decodes such a run where it lies (after what is pending: nothing)
             else:
-                topic.pending_count += found  # counted as pending, so that the batch closes where it would
+                topic.seen.setdefault(MESSAGE_HEADER - RECORD_HEADER + layout.length)  # as if pending
+                topic.pending_count += found  # so that the batch closes where it would
                 if topic.pending_count >= BATCH:
                     self.flush(topic)
             return True
         return False
 
     def flush(self, topic: _Topic | None = None) -> None:
-        """Decode the pending records of ``topic`` (default: of every topic), one record size after the other."""
+        """Decode the pending records of ``topic`` (default: of every topic), one record size after the other.
+
+        The sizes go in the order they were first pending in (as if the records the compiled
+        pass decoded were pending too); a provisional first layout becomes the topic's first.
+        """
         for one in [topic] if topic is not None else list(self.topics.values()):
-            for length, rows in one.pending.items():
-                records, at = rows.take()
-                self._decode(one, records, at, np.full(len(at), length, np.int64), step=RECORD_HEADER + length)
+            if one.provisional is not None:
+                layout, parts = one.provisional
+                one.provisional = None
+                if one.count:  # its records were decoded (all those counted: no layout is known yet)
+                    one.layouts.append(layout)
+                    one.parts[len(one.layouts) - 1] = parts
+            for length in one.seen:
+                if length in one.pending:
+                    records, at = one.pending[length].take()
+                    self._decode(one, records, at, np.full(len(at), length, np.int64), step=RECORD_HEADER + length)
             one.stores = {length: one.stores[length] for length in one.pending}  # rows of sizes gone are let go
             one.pending.clear()
+            one.seen.clear()
             one.pending_count = 0
 
     def _decode(self, topic: _Topic, buffer: np.ndarray, starts: np.ndarray, lengths: np.ndarray, *,
@@ -323,7 +371,7 @@ def scan(path: Path, topic: str | None, *, compiled: bool | None = None) -> tupl
     size, closed = check_magic(path)
     if compiled is None:
         compiled = size >= COMPILED_WALK_BYTES or "numba" in sys.modules
-    with path.open("rb", buffering=1 << 20) as handle:
+    with path.open("rb", buffering=READ_BUFFER) as handle:
         expected = summary_message_counts(handle, size) if closed else {}
         most = size // LEAST_MESSAGE_BYTES
         scanner = _Scanner(path, topic, compiled=compiled, expected={k: min(n, most) for k, n in expected.items()})
@@ -373,6 +421,7 @@ def read_recording(path: Path, topic: str | None = None, *, compiled: bool | Non
     return Recording(topic=chosen.name, series=tuple(series), source=str(path), notes=(cut,) if cut else ())
 
 
+READ_BUFFER = 1 << 16  # the file's read buffer: chunk records (larger) are read past it, in one copy, not two
 LEAST_MESSAGE_BYTES = 16  # file bytes per message below which the summary's message count is not believed
 BLOCK_BYTES = 32 << 20  # decoded values are kept in blocks of this size: above glibc's largest mmap threshold
 
@@ -393,6 +442,7 @@ class _Column:
         self.absent = False  # the field is None (velocities a layout lacks)
         self.mapping: mmap.mmap | None = None  # the last block's memory
         self.populated = 0  # bytes of it whose pages are in place
+        self.row = 0  # bytes of one value of it
 
     def append(self, values: np.ndarray | None) -> None:
         """Add ``(m, ...)`` values (or None: the field is absent)."""
@@ -429,10 +479,10 @@ class _Column:
 
     def _block(self, rows: int, shape: tuple[int, ...], dtype) -> np.ndarray:
         """A new block for at least ``rows`` values: :data:`BLOCK_BYTES`, or the expected count for the first."""
-        row = max(np.dtype(dtype).itemsize * int(np.prod(shape)), 1)
+        row = max(np.dtype(dtype).itemsize * math.prod(shape), 1)
         first = self.expected if not self.blocks else 0
         block, self.mapping = mapping((max(BLOCK_BYTES // row, rows, first), *shape), dtype)
-        self.populated = 0
+        self.populated, self.row = 0, row
         return block
 
     def commit(self, rows: int) -> None:
@@ -440,8 +490,7 @@ class _Column:
         if self.absent:
             return
         self.filled += rows
-        block = self.blocks[-1]
-        end = self.filled * block.itemsize * int(np.prod(block.shape[1:]))
+        end = self.filled * self.row
         if end + POPULATE_BYTES // 2 > self.populated and self.mapping is not None:
             self.populated = populate(self.mapping, self.populated, end + POPULATE_BYTES)
 
