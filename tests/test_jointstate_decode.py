@@ -9,6 +9,8 @@ byte, in the same layouts in the same order, and the same error for a bad messag
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 from mcap.writer import Writer as McapWriter
@@ -250,3 +252,16 @@ def test_layouts_are_found_in_the_order_the_numpy_route_finds_them(tmp_path, mon
     assert [frame for _, frame, _, _ in fast["/joint_states"]] == ["base", "bas2", ""]
     monkeypatch.setattr(jointstate_mcap, "BATCH", 64)  # batches that close before the new layouts: found as they come
     assert_same(decoded(path, "/joint_states", compiled=True), decoded(path, "/joint_states", compiled=False))
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="fork")
+def test_the_blocks_are_private_to_a_forked_process():
+    """The decoded arrays live in anonymous mappings: private ones, copied on write like the heap, not shared."""
+    values = jointstate_mcap.mapped((1000, 6), np.float64)
+    values[:] = 1.0
+    child = os.fork()
+    if child == 0:  # pragma: no cover - the child
+        values[:] = 2.0
+        os._exit(0)
+    os.waitpid(child, 0)
+    assert np.all(values == 1.0)

@@ -528,10 +528,11 @@ def mapping(shape: tuple[int, ...], dtype) -> tuple[np.ndarray, mmap.mmap]:
     find them (``defrag`` set to ``madvise``, a page cache full of the bag), each 2 MB page
     fault stalls for milliseconds: 1-3 s of system time for the 400 MB of an hour at 1 kHz,
     measured here, against about 0.3 s for the small pages' faults (0.2 s put in place
-    ahead by :func:`populate`). The mapping is let go with the last array that views it.
+    ahead by :func:`populate`). The mapping is private (a forked process gets its own copy
+    on write, as with the heap) and let go with the last array that views it.
     """
     count = int(np.prod(shape))
-    memory = mmap.mmap(-1, max(count * np.dtype(dtype).itemsize, 1))
+    memory = mmap.mmap(-1, max(count * np.dtype(dtype).itemsize, 1), flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
     return np.frombuffer(memory, dtype, count=count).reshape(shape), memory
 
 
