@@ -175,6 +175,18 @@ def test_a_bad_message_gives_the_numpy_routes_error(tmp_path, monkeypatch, commi
     assert ("JointState payload cut short" if bad == "count" else "not a little-endian CDR payload") in str(fast.value)
 
 
+@pytest.mark.parametrize("at", [0, 1])
+def test_a_bad_first_message_gives_the_numpy_routes_error(tmp_path, commits, at):
+    """The first message of the topic (or the second) does not parse: no layout to start from, the same error."""
+    path, _ = write_bag(tmp_path / "bad-first.mcap", bad_at=at)
+    with pytest.raises(TrajectoryError) as plain:
+        scan(path, "/joint_states", compiled=False)
+    with pytest.raises(TrajectoryError) as fast:
+        scan(path, "/joint_states", compiled=True)
+    assert str(fast.value) == str(plain.value)
+    assert "JointState payload cut short" in str(fast.value)
+
+
 @pytest.mark.parametrize("announced", [0.5, 1.0, 3.0])
 def test_wrong_message_counts_in_the_summary_change_nothing(tmp_path, monkeypatch, commits, announced):
     """The summary's count only sizes the first blocks: too few (blocks overflow), exact, too many."""

@@ -69,7 +69,7 @@ class _Topic:
 
     def order(self) -> list[int]:
         """The layouts to try for a chunk's records: the last one decoded first."""
-        return [self.last] + [k for k in range(len(self.layouts)) if k != self.last]
+        return [self.last] + [k for k in range(len(self.layouts)) if k != self.last] if self.layouts else []
 
 
 class _Rows:
@@ -175,7 +175,7 @@ class _Scanner:
                     if channel is None:
                         channel = message_field(buffer, starts, "channel_id")
                     topic.provisional = self._first_layout(topic, buffer, starts, lengths, channel == cid)
-                if self._compiled_channel(topic, cid, buffer, starts, lengths):
+                if (topic.layouts or topic.provisional) and self._compiled_channel(topic, cid, buffer, starts, lengths):
                     continue
             if channel is None:
                 channel = message_field(buffer, starts, "channel_id")
