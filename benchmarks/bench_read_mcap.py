@@ -22,7 +22,8 @@ order, gap check, velocity consistency check, qdd from qd). The lines printed gi
 other jobs), and the ratio of each read to references measured in the same process on the same
 data: the single-topic read, and ``np.load`` of the trajectory's own arrays from a ``.npy`` file.
 After each timed read the trajectory is built again from the same arrays, by the compiled
-loops and by the plain numpy route, timed and compared bit for bit.
+loops and by the plain numpy route, timed and compared bit for bit; and the file is decoded
+again by the numpy route alone (no compiled JointState pass), timed and compared bit for bit.
 """
 
 from __future__ import annotations
