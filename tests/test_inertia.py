@@ -42,8 +42,11 @@ def test_backend_equals_pinocchio_crba(robot, method, rng):
     out = np.empty((len(q), robot.n, robot.n))
     try:
         backend = make_backend(robot.model, method)
-    except UnsupportedModel as err:  # the path methods take serial chains only (the Panda's fingers branch)
-        assert robot.name == "panda" and "serial chains only" in str(err)
+    except UnsupportedModel as err:
+        # the path methods take serial chains only (the Panda's fingers branch); the closed forms refuse to derive
+        # more than MAX_SYMBOLIC_JOINTS joints (the Panda has 9) unless a derivation is already cached
+        assert robot.name == "panda"
+        assert "serial chains only" in str(err) or (method.startswith("symbolic") and "more than the limit" in str(err))
         return
     backend.compute(q, out)
     ref = pin_crba(robot.model, q)
