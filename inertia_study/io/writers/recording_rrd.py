@@ -91,7 +91,7 @@ AXIS_COLORS = np.array([
 ], dtype=np.uint8)
 PIPE_READ = 1 << 20
 FLUSH_SAMPLES = 65536  # wait for rerun to write out every this many samples: its queues have no bound
-DISPLAY_FLUSH_SAMPLES = 262144  # the same for the display layout, whose points are about 1/50 of the samples
+DISPLAY_FLUSH_SAMPLES = 131072  # the same for the display layout, whose points are about 1/50 of the samples
 
 
 def axis_colors(n: int) -> np.ndarray:
