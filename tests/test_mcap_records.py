@@ -222,6 +222,36 @@ def test_read_linear_hands_over_every_message_and_stops_where_a_file_is_cut(tmp_
     assert cut.seen == expected[:len(cut.seen)] and 0 < len(cut.seen) < len(expected)
 
 
+def test_chunks_of_many_channels_decompress_ahead(monkeypatch):
+    """The read-ahead counts chunks, not the MessageIndex records after each (one per channel)."""
+    from inertia_study.io.codecs import mcap_records
+
+    stream = io.BytesIO()
+    writer = Writer(stream, chunk_size=500, compression=CompressionType.ZSTD)
+    writer.start()
+    schema = writer.register_schema("s", "x", b"")
+    channels = [writer.register_channel(f"/{k}", "cdr", schema) for k in range(6)]
+    for k in range(600):
+        writer.add_message(channels[k % 6], T0 + k, bytes(20), T0 + k)
+    writer.finish()
+    data = stream.getvalue()
+    events = []
+
+    class Pool(mcap_records.ThreadPoolExecutor):
+        def submit(self, *args, **kwargs):
+            events.append("submit")
+            return super().submit(*args, **kwargs)
+
+    walk = mcap_records.walk_chunk
+    monkeypatch.setattr(mcap_records, "ThreadPoolExecutor", Pool)
+    monkeypatch.setattr(mcap_records, "walk_chunk", lambda *args, **kwargs: events.append("walk") or walk(*args, **kwargs))
+    sink = Collect()
+    read_linear(io.BytesIO(data[8:]), len(data), sink)
+    assert events.count("walk") > 2 * mcap_records._AHEAD  # enough chunks to tell
+    assert events.index("walk") == mcap_records._AHEAD  # as many chunks submitted as the read-ahead allows
+    assert len(sink.seen) == 600
+
+
 @pytest.mark.parametrize("sizes", [(5,), (5, 9), (0, 3, 250, 17)])
 def test_record_boundaries_numpy_and_compiled_agree_with_mcap(sizes):
     """The runs of equal sizes (numpy) and the compiled walk give the records mcap's own reader finds."""

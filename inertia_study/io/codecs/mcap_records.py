@@ -487,9 +487,16 @@ def summary_message_counts(handle: BinaryIO, size: int) -> dict[str, int]:
 
 
 def _drain(queue: deque, done: LinearRead, sink: RecordSink, source: str, *, keep: int = 0) -> bool:
-    """Hand queued chunks to ``sink`` in order until ``keep`` are left; False once one is unreadable (the walk ends)."""
-    while len(queue) > keep:
-        start, end, future, _, _ = queue.popleft()
+    """Hand queued chunks to ``sink`` in order until ``keep`` chunks are left (0: everything queued).
+
+    Only chunks count: the MessageIndex records queued after each (one per channel) do not, so a
+    chunk of many channels leaves as many chunks decompressing ahead as one of a single channel.
+    False once one is unreadable (the walk ends).
+    """
+    chunks = sum(entry[3] is not None for entry in queue)
+    while queue and (keep == 0 or chunks > keep):
+        start, end, future, indexes, _ = queue.popleft()
+        chunks -= indexes is not None
         if future is not None:
             try:
                 buffer, table = future.result()
