@@ -7,6 +7,8 @@ asserted, and the largest relative difference is printed on failure).
 
 from __future__ import annotations
 
+import mmap
+
 import numpy as np
 import pytest
 
@@ -57,6 +59,41 @@ def test_fit_in_parts_on_threads_equals_one_part(rng, monkeypatch):
     monkeypatch.setattr(trajectory, "fit_threads", lambda: 2)
     for e, f in zip(whole, local_polynomial_derivatives(t, q, compiled=True)):
         assert_same(e, f)
+
+
+def test_fit_into_small_pages_equals_the_numpy_route(rng, monkeypatch):
+    """Derivatives as long as the trajectory come in small pages (inertia_study.pages): the same numbers."""
+    from inertia_study import pages
+
+    t = jittered(rng, 5000, gaps=True)
+    q = rng.standard_normal((5000, 4))
+    expected = local_polynomial_derivatives(t, q, compiled=False)
+    monkeypatch.setattr(pages, "SMALL_PAGES_FROM", 0)
+    found = local_polynomial_derivatives(t, q, compiled=True)
+    for e, f in zip(expected, found):
+        assert isinstance(owner(f), mmap.mmap)  # a view of its own mapping
+        assert_same(e, f)
+    assert not pages.empty((0, 4)).size and pages.empty((3, 2)).shape == (3, 2)
+
+
+def owner(array):
+    """The object that holds an array's memory."""
+    while isinstance(array, np.ndarray) and array.base is not None:
+        array = array.base
+    return array.obj if isinstance(array, memoryview) else array
+
+
+def test_small_pages_are_a_private_writable_mapping(monkeypatch):
+    from inertia_study import pages
+
+    monkeypatch.setattr(pages, "SMALL_PAGES_FROM", 0)
+    a = pages.empty((1000, 6))
+    assert a.flags.writeable and a.dtype == np.float64 and a.shape == (1000, 6)
+    a[:] = 2.5
+    assert float(a.sum()) == 15000.0
+    monkeypatch.setattr(pages, "SMALL_PAGES_FROM", 1 << 40)
+    assert pages.empty((1000, 6)).base is None  # numpy's own allocation below the threshold
+    assert isinstance(owner(a), mmap.mmap)
 
 
 @pytest.mark.parametrize("samples", [2, 3, 9, 11, 12, 130, 1000, 40009])

@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from inertia_study import pages
 from inertia_study.errors import TrajectoryError
 from inertia_study.model.limits import MAX_MAGNITUDE
 from inertia_study.stages import stage
@@ -187,8 +188,8 @@ def _fit(t, q, steps, median: float, gaps, half_width: int, degree: int, *, seco
     from inertia_study.trajectory.compiled import fit_stretch
 
     y = q if q.dtype == np.float64 else q.astype(float)
-    qd = np.empty(q.shape)
-    qdd = np.empty(q.shape) if second else np.empty((0, q.shape[1]))
+    qd = pages.empty(q.shape)  # as long as the trajectory, written once: small pages (inertia_study.pages)
+    qdd = pages.empty(q.shape) if second else np.empty((0, q.shape[1]))
     parts = []
     for lo, hi in zip(np.r_[0, gaps].tolist(), np.r_[gaps, len(t)].tolist()):
         if hi - lo < 2:

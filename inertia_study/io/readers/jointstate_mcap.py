@@ -42,6 +42,7 @@ from inertia_study.io.codecs.mcap_records import (
     read_linear,
     summary_message_counts,
 )
+from inertia_study.pages import POPULATE_BYTES, mapped, mapping, populate
 from inertia_study.trajectory.recorded import JointStateSeries, Recording
 
 _FIELDS = ("header_ns", "log_ns", "position", "velocity")
@@ -514,46 +515,6 @@ class _Column:
             row += count
             del block
         return whole
-
-
-def mapped(shape: tuple[int, ...], dtype) -> np.ndarray:
-    """``np.empty(shape, dtype)`` in its own anonymous mapping, in pages of 4 kB: see :func:`mapping`."""
-    return mapping(shape, dtype)[0]
-
-
-def mapping(shape: tuple[int, ...], dtype) -> tuple[np.ndarray, mmap.mmap]:
-    """An array like ``np.empty(shape, dtype)`` in its own anonymous mapping, in pages of 4 kB; and the mapping.
-
-    numpy asks for huge pages for large arrays; where the kernel then compacts memory to
-    find them (``defrag`` set to ``madvise``, a page cache full of the bag), each 2 MB page
-    fault stalls for milliseconds: 1-3 s of system time for the 400 MB of an hour at 1 kHz,
-    measured here, against about 0.3 s for the small pages' faults (0.2 s put in place
-    ahead by :func:`populate`). The mapping is private (a forked process gets its own copy
-    on write, as with the heap) and let go with the last array that views it.
-    """
-    count = int(np.prod(shape))
-    memory = mmap.mmap(-1, max(count * np.dtype(dtype).itemsize, 1), flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
-    return np.frombuffer(memory, dtype, count=count).reshape(shape), memory
-
-
-POPULATE_BYTES = 4 << 20  # pages of a block put in place ahead of the values written
-_POPULATE_WRITE = getattr(mmap, "MADV_POPULATE_WRITE", 23)  # Linux 5.14 and later
-_populating = [sys.platform == "linux"]
-
-
-def populate(memory: mmap.mmap, start: int, end: int) -> int:
-    """Put the pages of ``memory[start:end]`` in place in one call (no fault per page); where they now end.
-
-    Where the kernel does not have it, nothing is done (the pages come with their faults).
-    """
-    end = min(end, len(memory))
-    start -= start % mmap.PAGESIZE
-    if _populating[0] and end > start:
-        try:
-            memory.madvise(_POPULATE_WRITE, start, end - start)
-        except OSError:
-            _populating[0] = False
-    return end
 
 
 def choose_topic(scanner: _Scanner, topic: str | None, path: Path) -> _Topic:
