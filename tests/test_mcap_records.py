@@ -252,6 +252,89 @@ def test_chunks_of_many_channels_decompress_ahead(monkeypatch):
     assert len(sink.seen) == 600
 
 
+def _many_chunks(compression=CompressionType.ZSTD) -> bytes:
+    """An MCAP file of 80 chunks, three channels whose messages have different sizes and contents."""
+    stream = io.BytesIO()
+    writer = Writer(stream, chunk_size=400, compression=compression)
+    writer.start()
+    schema = writer.register_schema("s", "x", b"")
+    channels = [writer.register_channel(f"/{k}", "cdr", schema) for k in range(3)]
+    for k in range(1200):
+        writer.add_message(channels[k % 3], T0 + k, bytes([k % 251]) * (5 + k % 3 * 40), T0 + k)
+    writer.finish()
+    return stream.getvalue()
+
+
+class KeepViews(Collect):
+    """Keeps a view of every chunk handed over, and a copy of its bytes then."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.views, self.copies = [], []
+
+    def messages(self, buffer, starts, lengths) -> None:
+        super().messages(buffer, starts, lengths)
+        self.views.append(buffer[starts[0]:])
+        self.copies.append(buffer[starts[0]:].copy())
+
+
+def test_chunk_arrays_are_lent_again_and_a_kept_view_is_never_overwritten(monkeypatch):
+    """Chunks are read and decompressed into arrays lent from chunk to chunk (no page faults of fresh
+    ones), the same records; an array a sink still holds a view of is not lent again."""
+    from inertia_study.io.codecs import mcap_records
+
+    data = _many_chunks()
+    made = []
+
+    class Counting(mcap_records.LentArrays):
+        def __init__(self) -> None:
+            super().__init__()
+            made.append(self)
+
+    monkeypatch.setattr(mcap_records, "LentArrays", Counting)
+    expected = [(m.channel_id, m.log_time) for _, _, m in make_reader(io.BytesIO(data)).iter_messages(log_time_order=False)]
+    sink = Collect()
+    done = read_linear(io.BytesIO(data[8:]), len(data), sink)
+    assert sink.seen == expected and done.chunks >= 60
+    # two arrays per chunk in flight at most (compressed, decompressed): far fewer than two per chunk
+    assert made[0].fresh <= 2 * (mcap_records._AHEAD + mcap_records.DECOMPRESS_THREADS + 2) < done.chunks
+    keeper = KeepViews()
+    done = read_linear(io.BytesIO(data[8:]), len(data), keeper)
+    assert keeper.seen == expected
+    assert made[1].fresh >= done.chunks  # every chunk's records in a fresh array: each is still viewed
+    assert all(np.array_equal(view, copy) for view, copy in zip(keeper.views, keeper.copies))
+
+
+@pytest.mark.parametrize("compression", [CompressionType.LZ4, CompressionType.NONE])
+def test_chunks_not_decompressed_into_lent_arrays_read_the_same(compression):
+    data = _many_chunks(compression)
+    expected = [(m.channel_id, m.log_time) for _, _, m in make_reader(io.BytesIO(data)).iter_messages(log_time_order=False)]
+    sink = KeepViews()
+    read_linear(io.BytesIO(data[8:]), len(data), sink)
+    assert sink.seen == expected
+    assert all(np.array_equal(view, copy) for view, copy in zip(sink.views, sink.copies))
+
+
+def test_a_zstd_frame_of_another_size_than_its_chunk_says_is_refused():
+    import zstandard
+
+    from inertia_study.io.codecs.mcap_records import CorruptRecord, IncompleteChunk, LentArrays, decompress
+
+    records = bytes(range(200)) * 5
+    frame = zstandard.ZstdCompressor().compress(records)
+    for claimed in (999, 1001):
+        chunk = Chunk(message_start_time=0, message_end_time=0, uncompressed_size=claimed, uncompressed_crc=0,
+                      compression="zstd", data=frame)
+        with pytest.raises(IncompleteChunk, match=f"instead of {claimed}"):
+            decompress(chunk, lent=LentArrays())
+    chunk = Chunk(message_start_time=0, message_end_time=0, uncompressed_size=1000, uncompressed_crc=zlib.crc32(records),
+                  compression="zstd", data=frame)
+    assert decompress(chunk, lent=LentArrays()).tobytes() == records == decompress(chunk).tobytes()
+    with pytest.raises(CorruptRecord, match="CRC"):
+        decompress(Chunk(message_start_time=0, message_end_time=0, uncompressed_size=1000, uncompressed_crc=1,
+                         compression="zstd", data=frame), lent=LentArrays())
+
+
 @pytest.mark.parametrize("sizes", [(5,), (5, 9), (0, 3, 250, 17)])
 def test_record_boundaries_numpy_and_compiled_agree_with_mcap(sizes):
     """The runs of equal sizes (numpy) and the compiled walk give the records mcap's own reader finds."""

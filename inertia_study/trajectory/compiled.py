@@ -264,25 +264,40 @@ def _mean_square(kind, count, t, q, qd, m):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def velocity_spread(t, q, qd, baseline, tolerance):  # pragma: no cover - compiled
+def _second_differences(t, q, qd, baseline):  # pragma: no cover - compiled
+    return _mean_square(_SECOND_DIFFERENCE, q.shape[0] - 2, t, q, qd, min(baseline, q.shape[0] - 1))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _position_changes(t, q, qd, baseline):  # pragma: no cover - compiled
+    m = min(baseline, q.shape[0] - 1)
+    return _mean_square(_POSITION_CHANGE, q.shape[0] - m, t, q, qd, m)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _drift_changes(t, q, qd, baseline):  # pragma: no cover - compiled
+    m = min(baseline, q.shape[0] - 1)
+    return _mean_square(_DRIFT_CHANGE, q.shape[0] - m, t, q, qd, m)
+
+
+# ``np.mean(r * r)`` per joint of the residual series of :func:`velocity_spread`, one loop each
+# (a kind known when compiled: its branch is not taken per sample)
+RESIDUALS = (_second_differences, _position_changes, _drift_changes)
+
+
+def velocity_spread(t, q, qd, baseline, tolerance, *, run=None) -> np.ndarray:
     """Per joint, the residual of integrated velocities over what is allowed ``(n,)``.
 
     :func:`inertia_study.trajectory.recorded.velocity_consistency` (its docstring has the
-    formula), every joint at once, row after row, with no ``(T,)`` temporary.
+    formula), every joint at once, row after row, with no ``(T,)`` temporary. The three
+    mean squares are independent passes: ``run(function, kinds)`` (a list of results, in
+    order) may take them on threads (the loops release the GIL).
     """
-    count, n = q.shape
-    m = min(baseline, count - 1)
-    if count > 2:
-        sigma = np.sqrt(_mean_square(_SECOND_DIFFERENCE, count - 2, t, q, qd, m)) / np.sqrt(6.0)
-    else:
-        sigma = np.zeros(n)
-    moved = np.sqrt(_mean_square(_POSITION_CHANGE, count - m, t, q, qd, m))
-    drift = np.sqrt(_mean_square(_DRIFT_CHANGE, count - m, t, q, qd, m))
-    spread = np.empty(n)
-    for i in range(n):
-        allowed = tolerance * moved[i] + 3.0 * np.sqrt(2.0) * sigma[i] + 1e-12
-        spread[i] = drift[i] / allowed
-    return spread
+    kinds = list(RESIDUALS if len(t) > 2 else RESIDUALS[1:])
+    squares = (run or (lambda f, parts: [f(p) for p in parts]))(lambda loop: loop(t, q, qd, baseline), kinds)
+    sigma = np.sqrt(squares[0]) / np.sqrt(6.0) if len(t) > 2 else np.zeros(q.shape[1])
+    moved, drift = np.sqrt(squares[-2]), np.sqrt(squares[-1])
+    return drift / (tolerance * moved + 3.0 * np.sqrt(2.0) * sigma + 1e-12)
 
 
 _RUN = 4096  # values checked as a block without a branch per value, then searched if one is bad

@@ -34,6 +34,7 @@ from inertia_study.trajectory.trajectory import (
     Trajectory,
     first_beyond,
     make_trajectory,
+    run_parts,
     use_compiled,
 )
 
@@ -293,14 +294,14 @@ def velocity_consistency(t: np.ndarray, q: np.ndarray, qd: np.ndarray, *, compil
     sign gives about ``2 / VELOCITY_TOLERANCE = 20``, wrong units far more; a joint at rest
     with noisy positions and zero velocity about 1/3.
 
-    ``compiled``: the compiled loop (:func:`inertia_study.trajectory.compiled.velocity_spread`,
-    one pass per sum over every joint, no temporaries), the numpy route (``False``; the same
+    ``compiled``: the compiled loops (:func:`inertia_study.trajectory.compiled.velocity_spread`,
+    one pass per sum over every joint, no temporaries, the three sums on threads), the numpy route (``False``; the same
     numbers bit for bit), or by the number of samples (``None``).
     """
     if compiled if compiled is not None else use_compiled(len(t)):
         from inertia_study.trajectory.compiled import velocity_spread
 
-        return velocity_spread(t, q, qd, CONSISTENCY_BASELINE, VELOCITY_TOLERANCE)
+        return velocity_spread(t, q, qd, CONSISTENCY_BASELINE, VELOCITY_TOLERANCE, run=run_parts)
     m = min(CONSISTENCY_BASELINE, len(t) - 1)
     dt = np.diff(t)
     spread = np.empty(q.shape[1])

@@ -340,6 +340,44 @@ DECOMPRESS_THREADS = 2  # chunks decompressed (and CRC-checked) while the caller
 _AHEAD = 4  # chunks read ahead of the one being walked
 
 
+class LentArrays:
+    """Byte arrays lent from chunk to chunk: a chunk's compressed bytes, then its records.
+
+    An hour-long bag has thousands of 1 MB chunks, and a fresh array for each costs a page
+    fault every 4 kB when it is first written (about 2 ns a byte on these machines, more than
+    decompressing into it). An array comes back only when nothing else holds it: a view of
+    it kept by a sink (part of a chunk) leaves it to the garbage collector, so a view never
+    sees its bytes overwritten. Safe to use from several threads (list append and pop).
+    """
+
+    KEEP = 2 * (_AHEAD + DECOMPRESS_THREADS)  # arrays kept for lending again
+    LARGEST = 16 << 20  # [bytes] larger arrays are not kept (a bag of huge chunks keeps no more than it holds)
+
+    def __init__(self) -> None:
+        self._free: list[np.ndarray] = []
+        self.fresh = 0  # arrays allocated (the others lent again)
+
+    def lend(self, size: int) -> np.ndarray:
+        """A writable uint8 array of at least ``size`` bytes (its contents are garbage)."""
+        while True:
+            try:
+                array = self._free.pop()
+            except IndexError:
+                break
+            if len(array) >= size:
+                return array
+        self.fresh += 1
+        return np.empty(size + (size >> 4), np.uint8)  # 1/16 to spare: the next chunk may be a little larger
+
+    def give_back(self, array: Any, *, held: int = 1) -> None:
+        """Lend ``array`` again if the caller's ``held`` references are the only ones left and it is an array of ours."""
+        if (sys.getrefcount(array) <= held + 2  # the caller's, this parameter, getrefcount's argument
+                and isinstance(array, np.ndarray) and array.base is None and array.flags.writeable
+                and array.dtype == np.uint8 and len(array) <= self.LARGEST
+                and len(self._free) < self.KEEP):
+            self._free.append(array)
+
+
 def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = "MCAP file") -> LinearRead:
     """Hand every complete record of an MCAP file (``size`` bytes, positioned after the magic) to ``sink``.
 
@@ -364,6 +402,7 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
     compiled = size >= COMPILED_WALK_BYTES or "numba" in sys.modules
     compiled_index = size >= COMPILED_INDEX_BYTES or "numba" in sys.modules
     done = LinearRead()
+    lent = LentArrays()
     pending: list[bytes] = []
     queue: deque[list] = deque()  # [start, end, its task or None, its indexes or None, its body until submitted]
     indexes: list[bytes] | None = None  # bodies of the MessageIndex records after the last chunk read
@@ -375,7 +414,8 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
             nonlocal waiting
             if waiting is not None:
                 entry, waiting = waiting, None
-                entry[2] = pool.submit(_chunk_table, entry[4], entry[3], compiled=compiled, compiled_index=compiled_index)
+                entry[2] = pool.submit(_chunk_table, entry[4], entry[3], compiled=compiled,
+                                       compiled_index=compiled_index, lent=lent)
                 entry[4] = None
 
         try:
@@ -383,14 +423,14 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
                 head = handle.read(RECORD_HEADER)
                 if len(head) < RECORD_HEADER:
                     submit()
-                    if _drain(queue, done, sink, source) and (head or position < size):
+                    if _drain(queue, done, sink, source, lent=lent) and (head or position < size):
                         done.stopped = f"a record header cut short at byte {position} ({size - position} bytes left)"
                     break
                 opcode, length = struct.unpack("<BQ", head)
                 end = position + RECORD_HEADER + length
                 if end > size:
                     submit()
-                    if _drain(queue, done, sink, source):
+                    if _drain(queue, done, sink, source, lent=lent):
                         done.stopped = (f"the record at byte {position} (opcode {opcode:#04x}) claims {length} "
                                         f"bytes, {end - size} more than the file has")
                     break
@@ -406,19 +446,19 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
                     indexes = None
                 elif opcode == Opcode.CHUNK:
                     indexes = []
-                    waiting = [position, end, None, indexes, handle.read(length)]
+                    waiting = [position, end, None, indexes, _read_into(handle, length, lent)]
                     queue.append(waiting)
-                    if len(queue) > _AHEAD and not _drain(queue, done, sink, source, keep=_AHEAD):
+                    if len(queue) > _AHEAD and not _drain(queue, done, sink, source, keep=_AHEAD, lent=lent):
                         break
                 else:
                     indexes = None
-                    if not _drain(queue, done, sink, source) or not _record(
+                    if not _drain(queue, done, sink, source, lent=lent) or not _record(
                             opcode, head, handle.read(length), position, done, sink, pending):
                         break
                     done.good = end
                 position = end
             else:
-                _drain(queue, done, sink, source)
+                _drain(queue, done, sink, source, lent=lent)
         finally:
             for _, _, future, _, _ in queue:
                 if future is not None:
@@ -427,14 +467,37 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
     return done
 
 
-def _chunk_table(body: bytes, indexes: list[bytes], *, compiled: bool, compiled_index: bool) -> tuple[
-        np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def _read_into(handle: BinaryIO, length: int, lent: LentArrays) -> list:
+    """``[array, n]``: the next ``length`` bytes of ``handle`` in a lent array (``n`` of them read, fewer at the end of the file).
+
+    The list is the array's one holder, emptied by whoever takes it (:func:`_chunk_table`).
+    """
+    array = lent.lend(length)
+    view = memoryview(array)[:length]
+    got = 0
+    while got < length:
+        more = handle.readinto(view[got:])
+        if not more:
+            break
+        got += more
+    del view
+    return [array, got]
+
+
+def _chunk_table(held: list, indexes: list[bytes], *, compiled: bool, compiled_index: bool,
+                 lent: LentArrays) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """A chunk record's decompressed records and their :func:`record_boundaries`: the work of a reading thread.
 
-    Right after its decompression the chunk is still in this core's caches: the record
-    table costs less here than later on the caller's thread, which it also leaves free.
+    ``held`` is ``[array, n]``, the record's body in a lent array (:func:`_read_into`), given
+    back once decompressed; the records are a view of another lent array. Right after its
+    decompression the chunk is still in this core's caches: the record table costs less here
+    than later on the caller's thread, which it also leaves free.
     """
-    buffer = _parse(Opcode.CHUNK, body)
+    body, size = held.pop(0), held.pop()
+    chunk = read_chunk(memoryview(body)[:size])
+    buffer = decompress(chunk, lent=lent)
+    del chunk
+    lent.give_back(body)
     return buffer, record_boundaries(buffer, compiled=compiled, indexes=indexes, compiled_index=compiled_index)
 
 
@@ -486,12 +549,14 @@ def summary_message_counts(handle: BinaryIO, size: int) -> dict[str, int]:
     return found
 
 
-def _drain(queue: deque, done: LinearRead, sink: RecordSink, source: str, *, keep: int = 0) -> bool:
+def _drain(queue: deque, done: LinearRead, sink: RecordSink, source: str, *, keep: int = 0,
+           lent: LentArrays | None = None) -> bool:
     """Hand queued chunks to ``sink`` in order until ``keep`` chunks are left (0: everything queued).
 
     Only chunks count: the MessageIndex records queued after each (one per channel) do not, so a
     chunk of many channels leaves as many chunks decompressing ahead as one of a single channel.
-    False once one is unreadable (the walk ends).
+    False once one is unreadable (the walk ends). Each chunk's records go back to ``lent``
+    once walked.
     """
     chunks = sum(entry[3] is not None for entry in queue)
     while queue and (keep == 0 or chunks > keep):
@@ -500,7 +565,13 @@ def _drain(queue: deque, done: LinearRead, sink: RecordSink, source: str, *, kee
         if future is not None:
             try:
                 buffer, table = future.result()
+                future = None  # its result holds the chunk
                 walk_chunk(buffer, sink, table=table)
+                if lent is not None:
+                    owner = buffer.base
+                    del buffer
+                    lent.give_back(owner)
+                    del owner
             except UnsupportedChunk as err:
                 raise TrajectoryError(f"{source}: the chunk at byte {start}: {err}") from None
             except TrajectoryError:
@@ -602,8 +673,10 @@ class UnsupportedChunk(Exception):
     """A chunk compressed with an algorithm this reader does not have."""
 
 
-def decompress(chunk: Chunk) -> np.ndarray:
+def decompress(chunk: Chunk, *, lent: LentArrays | None = None) -> np.ndarray:
     """The records of a chunk as a byte array, checked against the chunk's CRC when it has one.
+
+    With ``lent``, zstd chunks are decompressed into an array it lends (the view returned).
 
     Raises:
         IncompleteChunk: the data is cut short or does not decompress.
@@ -620,7 +693,10 @@ def decompress(chunk: Chunk) -> np.ndarray:
                 import zstandard
 
                 decompressor = _LOCAL.zstd = zstandard.ZstdDecompressor()
-            data = decompressor.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+            if lent is None:
+                data = decompressor.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+            else:
+                data = _zstd_into(decompressor, chunk.data, lent.lend(chunk.uncompressed_size), chunk.uncompressed_size)
         elif chunk.compression == "lz4":
             import lz4.frame
 
@@ -639,7 +715,23 @@ def decompress(chunk: Chunk) -> np.ndarray:
         found = crc32(data)
         if found != chunk.uncompressed_crc:
             raise CorruptRecord(f"its CRC is {found:#010x}, the chunk says {chunk.uncompressed_crc:#010x}")
-    return np.frombuffer(data, np.uint8)
+    return data if isinstance(data, np.ndarray) else np.frombuffer(data, np.uint8)
+
+
+def _zstd_into(decompressor, data, out: np.ndarray, size: int) -> np.ndarray:
+    """``data`` (one zstd frame) decompressed into ``out[:size]``: that view, shorter when the frame is, or one byte longer when it is longer."""
+    view = memoryview(out)[:size]
+    filled = 0
+    with decompressor.stream_reader(data) as reader:
+        while filled < size:
+            more = reader.readinto(view[filled:])
+            if not more:
+                break
+            filled += more
+        del view
+        if filled == size and reader.read(1):
+            return np.concatenate([out[:size], [0]]).astype(np.uint8)  # only its length is looked at: an error follows
+    return out[:filled]
 
 
 def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False, indexes: Sequence[bytes] = (),
