@@ -473,10 +473,10 @@ def _read_into(handle: BinaryIO, length: int, lent: LentArrays) -> list:
     The list is the array's one holder, emptied by whoever takes it (:func:`_chunk_table`).
     """
     array = lent.lend(length)
-    view = memoryview(array)[:length]
+    view = array.data[:length]
     got = 0
     while got < length:
-        more = handle.readinto(view[got:])
+        more = handle.readinto(view[got:])  # type: ignore[attr-defined]  # files and BytesIO have it, BinaryIO does not say
         if not more:
             break
         got += more
@@ -637,7 +637,7 @@ def _hand_over(pending: list[bytes], sink: RecordSink) -> None:
 _CHUNK_HEAD = struct.Struct("<QQQII")  # message start and end time, uncompressed size and CRC, compression name length
 
 
-def read_chunk(body: bytes) -> Chunk:
+def read_chunk(body: bytes | memoryview) -> Chunk:
     """The Chunk record of ``body``, its data a view of ``body`` (not a copy) when the record adds up.
 
     A record whose fields do not fill it exactly is read by mcap (its errors name the problem).
@@ -720,7 +720,7 @@ def decompress(chunk: Chunk, *, lent: LentArrays | None = None) -> np.ndarray:
 
 def _zstd_into(decompressor, data, out: np.ndarray, size: int) -> np.ndarray:
     """``data`` (one zstd frame) decompressed into ``out[:size]``: that view, shorter when the frame is, or one byte longer when it is longer."""
-    view = memoryview(out)[:size]
+    view = out.data[:size]
     filled = 0
     with decompressor.stream_reader(data) as reader:
         while filled < size:
