@@ -42,6 +42,7 @@ from mcap.records import (
     Statistics,
 )
 
+from inertia_study.io.background import run_behind
 from inertia_study.io.codecs.mcap_records import (
     MAGIC,
     chunk_header,
@@ -88,8 +89,9 @@ class BulkMcapWriter:
         self._position = 0
         self._level = level
         self._local = threading.local()  # a zstd compressor per compression thread
-        self._compression = ThreadPoolExecutor(max_workers=COMPRESSION_THREADS, thread_name_prefix="mcap-zstd")
-        self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mcap-writer")
+        self._compression = ThreadPoolExecutor(max_workers=COMPRESSION_THREADS, thread_name_prefix="mcap-zstd",
+                                               initializer=run_behind)
+        self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mcap-writer", initializer=run_behind)
         self._pending: deque[Future] = deque()
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []

@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from inertia_study.analysis.elements import coupling, coupling_matrix, coupling_pairs, element_names
+from inertia_study.io.background import run_behind
 from inertia_study.io.writers.outputs import AtomicOutput, WriteBehind, write_error
 from inertia_study.io.writers.recording_series import DISPLAY_RATE, RecordedSeries
 from inertia_study.io.writers.rerun_robot import ENTITY_ROBOT, eye_controls, robot_drawing
@@ -120,6 +121,7 @@ class _Pump(threading.Thread):
         self.stages = current()
 
     def run(self) -> None:
+        run_behind()
         while True:
             data = os.read(self.read_fd, PIPE_READ)
             if not data:
@@ -187,6 +189,7 @@ class RrdRecording:
         half a second; the study runs meanwhile, and the display layout keeps what the first
         chunks give (:meth:`_collect`) until the stream is open.
         """
+        run_behind()  # rerun's threads, started from this one, inherit it
         try:
             import rerun as rr
 

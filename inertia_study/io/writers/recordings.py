@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from inertia_study.io.background import run_behind
 from inertia_study.io.writers.outputs import check_output
 from inertia_study.model.robot import Robot
 from inertia_study.trajectory.trajectory import Trajectory
@@ -43,6 +44,7 @@ def preload_rerun() -> None:
     _preloading = True
 
     def load() -> None:
+        run_behind()
         try:
             import rerun  # noqa: F401
             import rerun.blueprint  # noqa: F401
@@ -242,6 +244,7 @@ class WriterThread:
     def _run(self) -> None:
         from inertia_study.dynamics.torque import TorqueChunk
 
+        run_behind()
         while True:
             job = self._jobs.get()
             if job is None:
