@@ -296,12 +296,12 @@ def test_chunk_arrays_are_lent_again_and_a_kept_view_is_never_overwritten(monkey
     sink = Collect()
     done = read_linear(io.BytesIO(data[8:]), len(data), sink)
     assert sink.seen == expected and done.chunks >= 60
-    # two arrays per chunk in flight at most (compressed, decompressed): far fewer than two per chunk
-    assert made[0].fresh <= 2 * (mcap_records._AHEAD + mcap_records.DECOMPRESS_THREADS + 2) < done.chunks
+    bodies, records = made  # compressed bytes, records: each pool about as many arrays as chunks in flight
+    assert max(bodies.fresh, records.fresh) <= mcap_records._AHEAD + mcap_records.DECOMPRESS_THREADS + 2 < done.chunks
     keeper = KeepViews()
     done = read_linear(io.BytesIO(data[8:]), len(data), keeper)
     assert keeper.seen == expected
-    assert made[1].fresh >= done.chunks  # every chunk's records in a fresh array: each is still viewed
+    assert made[3].fresh >= done.chunks  # every chunk's records in a fresh array: each is still viewed
     assert all(np.array_equal(view, copy) for view, copy in zip(keeper.views, keeper.copies))
 
 

@@ -341,7 +341,7 @@ _AHEAD = 4  # chunks read ahead of the one being walked
 
 
 class LentArrays:
-    """Byte arrays lent from chunk to chunk: a chunk's compressed bytes, then its records.
+    """Byte arrays lent from chunk to chunk (one pool for the chunks' compressed bytes, one for their records).
 
     An hour-long bag has thousands of 1 MB chunks, and a fresh array for each costs a page
     fault every 4 kB when it is first written (about 2 ns a byte on these machines, more than
@@ -402,7 +402,7 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
     compiled = size >= COMPILED_WALK_BYTES or "numba" in sys.modules
     compiled_index = size >= COMPILED_INDEX_BYTES or "numba" in sys.modules
     done = LinearRead()
-    lent = LentArrays()
+    bodies, records = LentArrays(), LentArrays()  # arrays of two sizes: each pool lends its own again
     pending: list[bytes] = []
     queue: deque[list] = deque()  # [start, end, its task or None, its indexes or None, its body until submitted]
     indexes: list[bytes] | None = None  # bodies of the MessageIndex records after the last chunk read
@@ -415,7 +415,7 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
             if waiting is not None:
                 entry, waiting = waiting, None
                 entry[2] = pool.submit(_chunk_table, entry[4], entry[3], compiled=compiled,
-                                       compiled_index=compiled_index, lent=lent)
+                                       compiled_index=compiled_index, bodies=bodies, records=records)
                 entry[4] = None
 
         try:
@@ -423,14 +423,14 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
                 head = handle.read(RECORD_HEADER)
                 if len(head) < RECORD_HEADER:
                     submit()
-                    if _drain(queue, done, sink, source, lent=lent) and (head or position < size):
+                    if _drain(queue, done, sink, source, lent=records) and (head or position < size):
                         done.stopped = f"a record header cut short at byte {position} ({size - position} bytes left)"
                     break
                 opcode, length = struct.unpack("<BQ", head)
                 end = position + RECORD_HEADER + length
                 if end > size:
                     submit()
-                    if _drain(queue, done, sink, source, lent=lent):
+                    if _drain(queue, done, sink, source, lent=records):
                         done.stopped = (f"the record at byte {position} (opcode {opcode:#04x}) claims {length} "
                                         f"bytes, {end - size} more than the file has")
                     break
@@ -446,19 +446,19 @@ def read_linear(handle: BinaryIO, size: int, sink: RecordSink, *, source: str = 
                     indexes = None
                 elif opcode == Opcode.CHUNK:
                     indexes = []
-                    waiting = [position, end, None, indexes, _read_into(handle, length, lent)]
+                    waiting = [position, end, None, indexes, _read_into(handle, length, bodies)]
                     queue.append(waiting)
-                    if len(queue) > _AHEAD and not _drain(queue, done, sink, source, keep=_AHEAD, lent=lent):
+                    if len(queue) > _AHEAD and not _drain(queue, done, sink, source, keep=_AHEAD, lent=records):
                         break
                 else:
                     indexes = None
-                    if not _drain(queue, done, sink, source, lent=lent) or not _record(
+                    if not _drain(queue, done, sink, source, lent=records) or not _record(
                             opcode, head, handle.read(length), position, done, sink, pending):
                         break
                     done.good = end
                 position = end
             else:
-                _drain(queue, done, sink, source, lent=lent)
+                _drain(queue, done, sink, source, lent=records)
         finally:
             for _, _, future, _, _ in queue:
                 if future is not None:
@@ -485,19 +485,19 @@ def _read_into(handle: BinaryIO, length: int, lent: LentArrays) -> list:
 
 
 def _chunk_table(held: list, indexes: list[bytes], *, compiled: bool, compiled_index: bool,
-                 lent: LentArrays) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+                 bodies: LentArrays, records: LentArrays) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """A chunk record's decompressed records and their :func:`record_boundaries`: the work of a reading thread.
 
-    ``held`` is ``[array, n]``, the record's body in a lent array (:func:`_read_into`), given
-    back once decompressed; the records are a view of another lent array. Right after its
+    ``held`` is ``[array, n]``, the record's body in an array of ``bodies`` (:func:`_read_into`),
+    given back once decompressed; the records are a view of an array of ``records``. Right after its
     decompression the chunk is still in this core's caches: the record table costs less here
     than later on the caller's thread, which it also leaves free.
     """
     body, size = held.pop(0), held.pop()
     chunk = read_chunk(memoryview(body)[:size])
-    buffer = decompress(chunk, lent=lent)
+    buffer = decompress(chunk, lent=records)
     del chunk
-    lent.give_back(body)
+    bodies.give_back(body)
     return buffer, record_boundaries(buffer, compiled=compiled, indexes=indexes, compiled_index=compiled_index)
 
 
