@@ -322,11 +322,13 @@ def test_a_zstd_frame_of_another_size_than_its_chunk_says_is_refused():
 
     records = bytes(range(200)) * 5
     frame = zstandard.ZstdCompressor().compress(records)
-    for claimed in (999, 1001):
+    for claimed, found in ((999, "more than the 999 bytes it claims"), (1001, "1000 bytes instead of 1001")):
         chunk = Chunk(message_start_time=0, message_end_time=0, uncompressed_size=claimed, uncompressed_crc=0,
                       compression="zstd", data=frame)
-        with pytest.raises(IncompleteChunk, match=f"instead of {claimed}"):
+        with pytest.raises(IncompleteChunk, match=found):
             decompress(chunk, lent=LentArrays())
+        with pytest.raises(IncompleteChunk, match=f"instead of {claimed}"):
+            decompress(chunk)  # zstd's one-shot call: the frame's own size
     chunk = Chunk(message_start_time=0, message_end_time=0, uncompressed_size=1000, uncompressed_crc=zlib.crc32(records),
                   compression="zstd", data=frame)
     assert decompress(chunk, lent=LentArrays()).tobytes() == records == decompress(chunk).tobytes()

@@ -350,7 +350,7 @@ class LentArrays:
     sees its bytes overwritten. Safe to use from several threads (list append and pop).
     """
 
-    KEEP = 2 * (_AHEAD + DECOMPRESS_THREADS)  # arrays kept for lending again
+    KEEP = _AHEAD + DECOMPRESS_THREADS + 2  # arrays kept for lending again (as many as chunks in flight)
     LARGEST = 16 << 20  # [bytes] larger arrays are not kept (a bag of huge chunks keeps no more than it holds)
 
     def __init__(self) -> None:
@@ -613,9 +613,7 @@ def _reason(err: Exception) -> str:
 
 
 def _parse(opcode: int, body: bytes):
-    """The record of ``body`` (a chunk: its decompressed records as bytes); None for others."""
-    if opcode == Opcode.CHUNK:
-        return decompress(read_chunk(body))
+    """The Schema or Channel record of ``body``; None for others (chunks: :func:`_chunk_table`)."""
     stream = ReadDataStream(io.BytesIO(body))
     if opcode == Opcode.SCHEMA:
         return Schema.read(stream)
@@ -686,6 +684,7 @@ def decompress(chunk: Chunk, *, lent: LentArrays | None = None) -> np.ndarray:
     """
     if chunk.uncompressed_size > MAX_CHUNK_BYTES:
         raise CorruptRecord(f"it claims {chunk.uncompressed_size} uncompressed bytes (at most {MAX_CHUNK_BYTES} are read)")
+    longer = False
     try:
         if chunk.compression == "zstd":
             decompressor = getattr(_LOCAL, "zstd", None)
@@ -696,7 +695,8 @@ def decompress(chunk: Chunk, *, lent: LentArrays | None = None) -> np.ndarray:
             if lent is None:
                 data = decompressor.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
             else:
-                data = _zstd_into(decompressor, chunk.data, lent.lend(chunk.uncompressed_size), chunk.uncompressed_size)
+                data, longer = _zstd_into(decompressor, chunk.data, lent.lend(chunk.uncompressed_size),
+                                          chunk.uncompressed_size)
         elif chunk.compression == "lz4":
             import lz4.frame
 
@@ -709,6 +709,8 @@ def decompress(chunk: Chunk, *, lent: LentArrays | None = None) -> np.ndarray:
         raise
     except Exception as err:  # zstandard.ZstdError, lz4's RuntimeError
         raise IncompleteChunk(f"its data does not decompress ({_reason(err)})") from err
+    if longer:
+        raise IncompleteChunk(f"its data decompresses to more than the {chunk.uncompressed_size} bytes it claims")
     if len(data) != chunk.uncompressed_size:
         raise IncompleteChunk(f"its data decompresses to {len(data)} bytes instead of {chunk.uncompressed_size}")
     if chunk.uncompressed_crc:
@@ -718,8 +720,8 @@ def decompress(chunk: Chunk, *, lent: LentArrays | None = None) -> np.ndarray:
     return data if isinstance(data, np.ndarray) else np.frombuffer(data, np.uint8)
 
 
-def _zstd_into(decompressor, data, out: np.ndarray, size: int) -> np.ndarray:
-    """``data`` (one zstd frame) decompressed into ``out[:size]``: that view, shorter when the frame is, or one byte longer when it is longer."""
+def _zstd_into(decompressor, data, out: np.ndarray, size: int) -> tuple[np.ndarray, bool]:
+    """``data`` (one zstd frame) decompressed into ``out[:size]``: that view (shorter when the frame is), and whether the frame holds more."""
     view = out.data[:size]
     filled = 0
     with decompressor.stream_reader(data) as reader:
@@ -729,9 +731,8 @@ def _zstd_into(decompressor, data, out: np.ndarray, size: int) -> np.ndarray:
                 break
             filled += more
         del view
-        if filled == size and reader.read(1):
-            return np.concatenate([out[:size], [0]]).astype(np.uint8)  # only its length is looked at: an error follows
-    return out[:filled]
+        longer = filled == size and bool(reader.read(1))
+    return out[:filled], longer
 
 
 def walk_chunk(buffer: np.ndarray, sink: RecordSink, *, compiled: bool = False, indexes: Sequence[bytes] = (),
