@@ -42,11 +42,11 @@ CHUNK_SECONDS = 1.0  # trajectory time per MCAP chunk, at most
 DISPLAY_CHUNK_SECONDS = 4.0  # the same in the display layout: about 1 MB of messages, a quarter of the calls
 CHUNK_BYTES = 8 << 20  # uncompressed bytes per MCAP chunk, at most
 NS = 1_000_000_000
-# zstd level of the display layout, measured on its chunks here (ratio, MB/s on one thread): -3 1.69 at 700, -7 1.60
-# at 810, -4..-6 1.46-1.54 at 810-970, +3 8 % smaller than -3 at a quarter of the speed. -7's 15 % did not show in
-# the writers' CPU time inside analyze (0.57-0.76 s against 0.56-0.65 s for a quarter hour, within the noise of a
-# shared machine), so the smaller file wins
-DISPLAY_ZSTD_LEVEL = ZSTD_LEVEL
+# zstd level of the display layout, measured on its chunks (with the torques) here (ratio, MB/s on one thread):
+# -3 1.69 at 650-900, -7 1.60 at 1030-1050, -6 1.46, -8 1.36 at 1630, -10 1.34, +1 1.81 at 340. -7 takes 0.4-0.6 s
+# less CPU per hour than -3 for 33 MB more (0.71 GB/h), and the study with both recordings 3 % less wall time
+# (benchmarks/bench_recordings.py, alternated runs)
+DISPLAY_ZSTD_LEVEL = -7
 
 
 def flat_elements(robot: Robot) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
