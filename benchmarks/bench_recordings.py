@@ -1,7 +1,7 @@
 """End to end with the recordings (MCAP and .rrd), as ratios to references run in the same process.
 
     .venv/bin/python benchmarks/bench_recordings.py [--hours 0.25] [--rate 1000] [--out DIR]
-        [--variants study,display,lossless]
+        [--variants study,display,lossless] [--repeat 1]
 
 Runs what ``inertia-study analyze --mcap --rrd`` runs (output checks, run metadata, the study
 with the joint torques and both writers as sinks, the torque series recorded too, the
@@ -22,7 +22,9 @@ Variants: ``study`` (statistics and torques, no files), ``display`` (both record
 name (``study-h``, ``display-h``) leaves the torques out: H, its statistics and its series
 only, what ``analyze`` ran before it computed torques. Before each, the files of the
 one before are deleted and written back (``os.sync``). Sizes are also given per hour of
-trajectory (they are proportional to its length).
+trajectory (they are proportional to its length). ``--repeat R`` runs the variants R times,
+in turn, and ends with each variant's median ratio and range: on a shared machine one run's
+ratio moves by 10-20 % (the disk's speed, what the other hyperthread runs).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ import argparse
 import json
 import os
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -167,6 +170,7 @@ def main() -> None:
     parser.add_argument("--rate", type=float, default=1000.0)
     parser.add_argument("--out", type=Path, default=None, help="folder for the files (default: a temporary one)")
     parser.add_argument("--variants", default="study,display,lossless")
+    parser.add_argument("--repeat", type=int, default=1, help="runs of each variant, in turn (medians at the end)")
     parser.add_argument("--one", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
@@ -178,26 +182,44 @@ def main() -> None:
         print(f"UR5, {int(args.hours * 3600 * args.rate)} samples ({args.hours:g} h at {args.rate:g} Hz), "
               f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f}; files in {folder}")
         print(f"{'variant':<9} {'wall':>7} {'/ pin loop':>10} {'/ np.save':>9} {'cpu':>7} {'peak RSS':>9}  files (per hour)")
-        for variant in args.variants.split(","):
-            for path in Path(folder).iterdir():  # earlier variants' files would share the disk's write-back
-                path.unlink()
-            os.sync()
-            command = [sys.executable, __file__, "--one", variant, "--hours", str(args.hours),
-                       "--rate", str(args.rate), "--out", folder]
-            done = subprocess.run(command, capture_output=True, text=True)
-            if done.returncode:
-                sys.exit(done.stderr)
-            result = json.loads(done.stdout.splitlines()[-1])
-            per_hour = 3600 * args.rate / result["samples"]
-            total = sum(result["sizes"].values())
-            sizes = ", ".join(f"{name} {size / 1e6:.0f} MB ({size * per_hour / 1e9:.2f} GB/h)"
-                              for name, size in result["sizes"].items())
-            if total:
-                sizes += f"; together {total * per_hour / 1e9:.2f} GB/h (np.save {result['np_save_bytes'] * per_hour / 1e9:.2f} GB/h)"
-            print(f"{variant:<9} {result['wall_s']:6.1f}s {result['wall_s'] / result['pin_loop_s']:9.2f}x "
-                  f"{result['wall_s'] / result['np_save_s']:8.2f}x {result['cpu_s']:6.1f}s {result['peak_rss_mb']:7.0f}MB  {sizes}")
-            print(f"{'':<9} references: pin.crba loop {result['pin_loop_s']:.1f} s "
-                  f"({result['samples'] / result['pin_loop_s'] / 1e6:.2f} M samples/s), np.save {result['np_save_s']:.1f} s")
+        variants = args.variants.split(",")
+        ratios: dict[str, list[float]] = {variant: [] for variant in variants}
+        for variant in variants * max(1, args.repeat):
+            result = run_one(variant, args.hours, args.rate, folder)
+            ratios[variant].append(result["wall_s"] / result["pin_loop_s"])
+            print_result(variant, result, args.rate)
+        if args.repeat > 1:
+            print(f"medians of {args.repeat} runs each (wall / pin.crba loop of the same run):")
+            for variant, found in ratios.items():
+                print(f"  {variant:<9} {statistics.median(found):.2f}x (range {min(found):.2f}-{max(found):.2f}x)")
+
+
+def run_one(variant: str, hours: float, rate: float, folder: str) -> dict:
+    """One variant in a fresh process, after the files of the one before are deleted and written back."""
+    for path in Path(folder).iterdir():  # earlier variants' files would share the disk's write-back
+        path.unlink()
+    os.sync()
+    command = [sys.executable, __file__, "--one", variant, "--hours", str(hours), "--rate", str(rate), "--out", folder]
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode:
+        sys.exit(done.stderr)
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+def print_result(variant: str, result: dict, rate: float) -> None:
+    """The variant's line and its references'."""
+    per_hour = 3600 * rate / result["samples"]
+    total = sum(result["sizes"].values())
+    sizes = ", ".join(f"{name} {size / 1e6:.0f} MB ({size * per_hour / 1e9:.2f} GB/h)"
+                      for name, size in result["sizes"].items())
+    if total:
+        sizes += f"; together {total * per_hour / 1e9:.2f} GB/h (np.save {result['np_save_bytes'] * per_hour / 1e9:.2f} GB/h)"
+    print(f"{variant:<9} {result['wall_s']:6.1f}s {result['wall_s'] / result['pin_loop_s']:9.2f}x "
+          f"{result['wall_s'] / result['np_save_s']:8.2f}x {result['cpu_s']:6.1f}s {result['peak_rss_mb']:7.0f}MB  {sizes}",
+          flush=True)
+    print(f"{'':<9} references: pin.crba loop {result['pin_loop_s']:.1f} s "
+          f"({result['samples'] / result['pin_loop_s'] / 1e6:.2f} M samples/s), np.save {result['np_save_s']:.1f} s",
+          flush=True)
 
 
 if __name__ == "__main__":
