@@ -262,3 +262,33 @@ def study_torques_separately(robot, trajectory, loads):
     for samples, H in iter_inertia(robot, trajectory.q, chunk_size=300):
         sink(samples, H)
     return sink.result()
+
+
+@pytest.mark.parametrize("n", [6, 2, 1])
+def test_torque_accumulator_folds_every_series_as_the_series_accumulator_does(n, rng):
+    """One compiled pass over the ten series (:func:`_add_many`) against one accumulator per series (numpy-checked in
+    test_coupling_kernels): the same peaks, samples of the peaks and sums of squares, bit for bit, ties included."""
+    from inertia_study.analysis.torques import SeriesAccumulator, TorqueAccumulator
+    from inertia_study.dynamics.torque import PARTS, TorqueChunk
+
+    from types import SimpleNamespace
+
+    fused = TorqueAccumulator(SimpleNamespace(robot=SimpleNamespace(n=n)))  # add() needs the axis count only
+    names = ["link", "motor", *PARTS, "motor_speed", "power"]
+    separate = {name: SeriesAccumulator(n) for name in names}
+    start = 0
+    for k in (700, 1, 4096):
+        series = {name: np.round(rng.normal(size=(k, n)), 1) for name in names}  # rounded: ties in |x|
+        chunk = TorqueChunk(parts={name: series[name] for name in PARTS}, link=series["link"], motor=series["motor"],
+                            motor_speed=series["motor_speed"], power=series["power"])
+        samples = slice(start, start + k)
+        fused.add(samples, chunk)
+        for name in names:
+            separate[name].add(samples, series[name])
+        start += k
+    got = fused.series()
+    for name, key in zip(names, ["link", "motor", *(f"part:{p}" for p in PARTS), "speed", "power"], strict=True):
+        a, b = got[key], separate[name]
+        assert a.count == b.count == start
+        assert np.array_equal(a.peak, b.peak) and np.array_equal(a.argmax, b.argmax), name
+        assert a.sumsq.tobytes() == b.sumsq.tobytes(), name

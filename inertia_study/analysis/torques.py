@@ -100,6 +100,35 @@ def _add_series(x, start, peak, argmax, sumsq):  # pragma: no cover - compiled
         sumsq[i] += squares[i]
 
 
+@njit(cache=True, nogil=True)
+def _add_many(xs, start, peaks, argmaxes, sumsqs):  # pragma: no cover - compiled
+    """:func:`_add_series` for every chunk of the tuple ``xs`` (each ``(k, n)``) in one pass over the samples.
+
+    The same operations in the same order per series (so the same numbers); the series side
+    by side give the loop independent sums to overlap instead of one chain per axis.
+    """
+    m = len(xs)
+    k, n = xs[0].shape
+    squares = np.zeros((m, n))
+    for t in range(k):
+        at = start + t
+        for b in range(m):
+            x = xs[b]
+            peak = peaks[b]
+            argmax = argmaxes[b]
+            for i in range(n):
+                v = x[t, i]
+                squares[b, i] += v * v
+                a = abs(v)
+                better = a > peak[i]
+                peak[i] = a if better else peak[i]
+                argmax[i] = at if better else argmax[i]
+    for b in range(m):
+        sumsq = sumsqs[b]
+        for i in range(n):
+            sumsq[i] += squares[b, i]
+
+
 @dataclass(frozen=True)
 class TorqueStats:
     """Torques along a trajectory, per axis.
@@ -154,13 +183,21 @@ class TorqueAccumulator:
         self.power = SeriesAccumulator(n)
 
     def add(self, samples: slice, chunk: TorqueChunk) -> None:
-        """Fold in one chunk."""
-        self.link.add(samples, chunk.link)
-        self.motor.add(samples, chunk.motor)
-        for name in PARTS:
-            self.parts[name].add(samples, chunk.parts[name])
-        self.speed.add(samples, chunk.motor_speed)
-        self.power.add(samples, chunk.motor * chunk.motor_speed if chunk.power is None else chunk.power)
+        """Fold in one chunk: every series in one compiled pass (:func:`_add_many`) when it has two axes or more."""
+        power = chunk.motor * chunk.motor_speed if chunk.power is None else chunk.power
+        pairs = [(self.link, chunk.link), (self.motor, chunk.motor),
+                 *((self.parts[name], chunk.parts[name]) for name in PARTS),
+                 (self.speed, chunk.motor_speed), (self.power, power)]
+        k = len(chunk.link)
+        if k == 0 or chunk.link.ndim != 2 or chunk.link.shape[1] < 2:
+            for accumulator, x in pairs:
+                accumulator.add(samples, x)
+            return
+        xs = tuple(np.ascontiguousarray(x, dtype=np.float64) for _, x in pairs)
+        _add_many(xs, samples.start, tuple(a.peak for a, _ in pairs), tuple(a.argmax for a, _ in pairs),
+                  tuple(a.sumsq for a, _ in pairs))
+        for accumulator, _ in pairs:
+            accumulator.count += k
 
     def series(self) -> dict[str, SeriesAccumulator]:
         """Every series' accumulator by name: small, and without the model, so they travel between processes."""
