@@ -56,9 +56,8 @@ def read(path):
 def recorded(request, tmp_path_factory):
     from inertia_study.analysis.statistics import study_inertia
     from inertia_study.io.readers.robots import load_robot
-    from inertia_study.io.writers.recordings import open_recordings
-
     from inertia_study.io.writers import recording_rrd
+    from inertia_study.io.writers.recordings import open_recordings
 
     folder = tmp_path_factory.mktemp(f"display-{request.param}")
     robot = load_robot(request.param)

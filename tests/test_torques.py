@@ -268,10 +268,10 @@ def study_torques_separately(robot, trajectory, loads):
 def test_torque_accumulator_folds_every_series_as_the_series_accumulator_does(n, rng):
     """One compiled pass over the ten series (:func:`_add_many`) against one accumulator per series (numpy-checked in
     test_coupling_kernels): the same peaks, samples of the peaks and sums of squares, bit for bit, ties included."""
+    from types import SimpleNamespace
+
     from inertia_study.analysis.torques import SeriesAccumulator, TorqueAccumulator
     from inertia_study.dynamics.torque import PARTS, TorqueChunk
-
-    from types import SimpleNamespace
 
     fused = TorqueAccumulator(SimpleNamespace(robot=SimpleNamespace(n=n)))  # add() needs the axis count only
     names = ["link", "motor", *PARTS, "motor_speed", "power"]
