@@ -156,8 +156,7 @@ def test_the_rerun_recording_holds_the_same_envelopes(recorded):
     paper = inertia_matrices(robot, motion.q, frame="paper")
     row = sorted(found["/matrix/paper/row_2"])
     np.testing.assert_allclose([v for _, v in row], reference(motion.t, paper[:, 1, :], DISPLAY_BUCKET)[1], rtol=1e-12)
-    largest = [entity for entity in found if entity.startswith("/largest_couplings/")]
-    assert len(largest) == min(4, robot.n * (robot.n - 1) // 2)
+    assert "/coupling" in found and not [entity for entity in found if entity.startswith("/largest_couplings")]
 
 
 def test_display_is_far_smaller_than_lossless(tmp_path):

@@ -138,6 +138,29 @@ def blueprint_tree(path):
     return items, root
 
 
+def visible_series(path):
+    """``{(view id, entity): visible_series}`` of the blueprint's series-lines overrides."""
+    reader = RrdReader(path)
+    (store,) = reader.blueprints()
+    found = {}
+    for chunk in reader.stream(store=store).to_chunks():
+        batch = chunk.to_record_batch()
+        if "SeriesLines:visible_series" in batch.schema.names:
+            view, _, rest = chunk.entity_path.strip("/").partition("/ViewContents/overrides/")
+            found[view, "/" + rest.split("/visualizers/")[0]] = batch.column("SeriesLines:visible_series").to_pylist()[-1]
+    return found
+
+
+def test_largest_couplings_panel_shows_the_four_largest_of_the_coupling_series(recorded):
+    """Only the four largest max |k_ij| of the recorded /coupling series are visible in its panel (nothing sent twice)."""
+    robot, _, path, found = recorded
+    _, values = series(found, ENTITY_COUPLING)
+    largest = np.argsort(-np.abs(values).max(axis=0), kind="stable")[:4]
+    masks = [mask for (_, entity), mask in visible_series(path).items() if entity == ENTITY_COUPLING]
+    assert masks == [[k in largest for k in range(robot.n * (robot.n - 1) // 2)]]
+    assert not [entity for entity in found if entity.startswith("/largest_couplings")]
+
+
 def _uuid(raw) -> str:
     h = bytes(raw).hex()
     return f"{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:]}"
@@ -159,7 +182,7 @@ def test_blueprint_has_the_four_tabs(recorded):
     overview, matrix, joints, robot_tab = (views_below(items, tab) for tab in tabs)
     # issue 12: the effective inertia of small (wrist) axes in a panel of its own, then the largest couplings
     assert [(v[0], v[2]) for v in overview[:-1]] == [("TimeSeries", ENTITY_EFFECTIVE_INERTIA)] * (len(overview) - 1)
-    assert len(overview) in (2, 3) and overview[-1][:1] == ("TimeSeries",) and overview[-1][2] == "/largest_couplings"
+    assert len(overview) in (2, 3) and overview[-1][:1] == ("TimeSeries",) and overview[-1][2] == ENTITY_COUPLING
     rows = [f"{ENTITY_MATRIX.format(frame='paper')}/row_{i + 1}" for i in range(robot.n)]
     # issue 12: the matrix heatmap and |k_ij| on a fixed 0..1 scale, each beside its colour scale
     assert [(v[0], v[2]) for v in matrix] == [("TimeSeries", row) for row in rows] + [

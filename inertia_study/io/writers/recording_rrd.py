@@ -8,8 +8,8 @@ one chunk, whatever the trajectory length), on the duration timeline :data:`TIME
 * ``/effective_inertia``: motor-side effective inertia per axis.
 * ``/matrix/<frame>/row_<i>``: row i of the matrix in each recorded frame, series
   ``h_i_1 ... h_i_n``; ``/matrix/<frame>/heatmap``: the matrix as a tensor.
-* ``/coupling``: the normalised couplings ``k_i_j`` (link-side H); ``/largest_couplings/k_i_j``:
-  the four largest, one entity each, sent when the study ends (when they are known).
+* ``/coupling``: the normalised couplings ``k_i_j`` (link-side H); the Overview shows the
+  four largest of them (the blueprint, sent when the study ends, makes only they visible).
 * ``/coupling_matrix``: ``|k_ij|`` as a tensor on the fixed range 0..1; ``/colour_scale/...``:
   the heatmaps' colour-scale bars.
 * ``/robot``: the robot in 3D (:mod:`inertia_study.io.writers.rerun_robot`).
@@ -73,7 +73,6 @@ ENTITY_MOTOR_POWER = "/drives/power"
 ENTITY_OPERATING = "/drives/operating/axis_{axis}"
 ENTITY_PARTS = "/torques/axis_{axis}"
 OPERATING_BOUND = 1.25  # the torque-speed plots show +-1.25 per unit of the limits
-ENTITY_COUPLING_LARGEST = "/largest_couplings/{pair}"
 ENTITY_COUPLING_MATRIX = "/coupling_matrix"
 ENTITY_COLOUR_SCALE = "/colour_scale/{name}"
 LARGEST_COUPLINGS = 4
@@ -166,7 +165,6 @@ class RrdRecording:
         self._pairs = coupling_pairs(robot.n)
         self._pair_names = element_names(*self._pairs, prefix="k")
         self._max_coupling = np.zeros(len(self._pair_names))
-        self._coupling_points: list[tuple[np.ndarray, np.ndarray]] = []  # the envelope, for the largest at the end
         self._last_slot = -np.inf
         self._unflushed = 0
         self.torques = self.series.torques
@@ -354,7 +352,7 @@ class RrdRecording:
         self._time_span[1] = max(self._time_span[1], float(t[-1]))
 
     def _send_points(self, points) -> None:
-        """The envelope points: kept for the largest couplings; sent as every series unless lossless."""
+        """The envelope points: the running maxima (the largest couplings, the small axes); sent as every series unless lossless."""
         import rerun as rr
 
         if not len(points):
@@ -368,7 +366,6 @@ class RrdRecording:
         np.maximum(self._max_coupling, np.abs(points.coupling).max(axis=0), out=self._max_coupling)
         effective = series.effective(points)
         np.maximum(self._effective_max, effective.max(axis=0), out=self._effective_max)
-        self._coupling_points.append((points.t, points.coupling))
         if self.lossless:
             return
         for name in ("q", "qd", "qdd"):
@@ -414,23 +411,6 @@ class RrdRecording:
         k[:, np.arange(self.robot.n), np.arange(self.robot.n)] = 0.0  # the diagonal (1) is no coupling
         self.rec.send_columns(ENTITY_COUPLING_MATRIX, indexes=[shown], columns=[tensor_column(k)], strict=True)
         self.drawing.send(self.rec, shown, q)
-
-    def _send_largest(self) -> None:
-        """The largest couplings, one entity each (only they in the Overview's legend), from the envelope kept."""
-        import rerun as rr
-
-        if not self._coupling_points:
-            return
-        t = np.concatenate([t for t, _ in self._coupling_points])
-        values = np.concatenate([v for _, v in self._coupling_points])
-        self._coupling_points.clear()
-        index = rr.TimeColumn(TIMELINE, duration=durations(t))
-        colors = self.pair_colors()
-        for name in self.largest_couplings():
-            k = self._pair_names.index(name)
-            entity = ENTITY_COUPLING_LARGEST.format(pair=name)
-            self.rec.log(entity, rr.SeriesLines(names=[name], colors=[colors[k]]), static=True, strict=True)
-            self.rec.send_columns(entity, indexes=[index], columns=[scalar_column(values[:, k])], strict=True)
 
     def operating_scale(self) -> tuple[np.ndarray, np.ndarray, list[str]]:
         """Per axis: the speed and torque of 1 per unit, and what they are (the motor's limits, else the peaks seen)."""
@@ -517,7 +497,6 @@ class RrdRecording:
         try:
             self._send_collected()
             self._send_points(self.series.finish())
-            self._send_largest()
             if self.torques:
                 self._send_drive_limits()
             for frame, (lo, hi) in self._heat_range.items():
@@ -647,7 +626,8 @@ def dashboard(robot: Robot, frames: Sequence[str], largest: Sequence[str], pairs
 
     The Overview draws the effective inertia of the ``small_axes`` (wrist axes, typically)
     in a panel of their own, so that each panel's y axis fits its axes, and the ``largest``
-    of the couplings, one entity each (only they are in its legend). The Matrix tab has the
+    of the couplings (``/coupling`` with only they visible: nothing is kept or sent again for
+    them, so the writer's memory does not grow with the trajectory). The Matrix tab has the
     row panels, the heatmap of the matrix and of ``|k_ij|`` (fixed scale 0..1), each with
     its colour scale; the 3D view leaves out the ``hidden`` entity paths.
     """
@@ -667,8 +647,9 @@ def dashboard(robot: Robot, frames: Sequence[str], largest: Sequence[str], pairs
     panels = [effective(large, f"Effective inertia, motor side, axes {listing(large)} [{motor_unit}]")]
     if small:
         panels.append(effective(small, f"Effective inertia, motor side, axes {listing(small)} [{motor_unit}]"))
-    panels.append(rrb.TimeSeriesView(origin="/largest_couplings", name="Largest couplings k_ij = h_ij / sqrt(h_ii h_jj) [-]",
-                                     contents=[ENTITY_COUPLING_LARGEST.format(pair=name) for name in largest]))
+    shown = [list(pairs).index(name) for name in largest]
+    panels.append(rrb.TimeSeriesView(origin=ENTITY_COUPLING, name="Largest couplings k_ij = h_ij / sqrt(h_ii h_jj) [-]",
+                                     overrides={ENTITY_COUPLING: _visible(len(pairs), shown)}))
     overview = rrb.Vertical(*panels, name=TAB_NAMES[0])
     if len(frames) == 1:
         matrix = matrix_view(robot, frames[0], name=TAB_NAMES[1], heat_range=(heat_range or {}).get(frames[0]))
