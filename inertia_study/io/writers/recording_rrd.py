@@ -76,6 +76,7 @@ OPERATING_BOUND = 1.25  # the torque-speed plots show +-1.25 per unit of the lim
 ENTITY_COUPLING_MATRIX = "/coupling_matrix"
 ENTITY_COLOUR_SCALE = "/colour_scale/{name}"
 LARGEST_COUPLINGS = 4
+OPERATING_PIECE = 1 << 16  # operating points per send of their time-cursor marks at the end
 SMALL_AXIS = 0.05  # an axis whose largest effective inertia is below this share of the largest axis' is drawn apart
 # couplings: colours of maximum contrast (Kelly's, without white and black), cycled
 PAIR_COLORS = np.array([
@@ -168,7 +169,10 @@ class RrdRecording:
         self._last_slot = -np.inf
         self._unflushed = 0
         self.torques = self.series.torques
-        self._operating: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # whole samples, sent at the end
+        # whole samples for the torque-speed plots, sent at the end: per chunk the times [s] and the motor speeds
+        # then torques side by side in float32 (what Points2D stores), and the running peaks |w_m|, |tau_m| (float64)
+        self._operating: list[tuple[np.ndarray, np.ndarray]] = []
+        self._operating_peak = np.zeros((2, robot.n))
         self._time_span = [np.inf, -np.inf]
         self._collected_points: list = []  # display layout: what the chunks since the last send gave
         self._collected_shown: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
@@ -278,7 +282,10 @@ class RrdRecording:
                 self._collect(samples, H, points)
             if self.torques:
                 t, speed, torque = self.series.operating_points(samples)
-                self._operating.append((t.copy(), speed.copy(), torque.copy()))
+                if len(t):
+                    np.maximum(self._operating_peak, [np.abs(speed).max(axis=0), np.abs(torque).max(axis=0)],
+                               out=self._operating_peak)
+                    self._operating.append((t.copy(), np.hstack([speed, torque]).astype(np.float32)))
         self._unflushed += samples.stop - samples.start
         every = FLUSH_SAMPLES if self.lossless else DISPLAY_FLUSH_SAMPLES
         if self._unflushed >= every and self._opened(wait=False):  # else kept until the stream is open
@@ -415,11 +422,9 @@ class RrdRecording:
     def operating_scale(self) -> tuple[np.ndarray, np.ndarray, list[str]]:
         """Per axis: the speed and torque of 1 per unit, and what they are (the motor's limits, else the peaks seen)."""
         drives = self.robot.drives
-        speeds = np.concatenate([w for _, w, _ in self._operating]) if self._operating else np.zeros((1, self.robot.n))
-        torques = np.concatenate([tau for _, _, tau in self._operating]) if self._operating else np.zeros((1, self.robot.n))
         speed_ref, torque_ref, notes = np.ones(self.robot.n), np.ones(self.robot.n), []
         for i in range(self.robot.n):
-            peak_w, peak_tau = float(np.abs(speeds[:, i]).max()), float(np.abs(torques[:, i]).max())
+            peak_w, peak_tau = float(self._operating_peak[0, i]), float(self._operating_peak[1, i])
             w_max, tau_max = float(drives.max_speed[i]), float(drives.max_torque[i])
             speed_ref[i] = w_max if w_max == w_max else (peak_w or 1.0)
             torque_ref[i] = tau_max if tau_max == tau_max else (peak_tau or 1.0)
@@ -446,6 +451,7 @@ class RrdRecording:
             rec.log(entity, rr.SeriesLines(names=names, colors=colors), static=True, strict=True)
             rec.send_columns(entity, indexes=[index], columns=[scalar_column(values)], strict=True)
         speed_ref, torque_ref, notes = self.operating_scale()
+        t = np.concatenate([t for t, _ in self._operating]) if self._operating else np.zeros(0)
         for i in range(n):
             entity = ENTITY_OPERATING.format(axis=i + 1)
             rated = drives.rated_torque[i] / torque_ref[i] if drives.rated_torque[i] == drives.rated_torque[i] else None
@@ -454,15 +460,22 @@ class RrdRecording:
             rec.log(f"{entity}/labels", labels, static=True, strict=True)
             if not self._operating:
                 continue
-            t = np.concatenate([t for t, _, _ in self._operating])
-            # y grows downwards in a 2D view: torque up is -y
-            xy = np.column_stack([np.concatenate([w[:, i] for _, w, _ in self._operating]) / speed_ref[i],
-                                  -np.concatenate([tau[:, i] for _, _, tau in self._operating]) / torque_ref[i]])
+            # y grows downwards in a 2D view: torque up is -y; filled chunk by chunk (no full-length float64 copies)
+            xy = np.empty((len(t), 2), dtype=np.float32)
+            at = 0
+            for _, values in self._operating:
+                k = len(values)
+                xy[at:at + k, 0] = values[:, i].astype(np.float64) / speed_ref[i]
+                xy[at:at + k, 1] = -(values[:, n + i].astype(np.float64) / torque_ref[i])
+                at += k
             # every operating point at once, and the one at the time cursor larger
             rec.log(f"{entity}/points", rr.Points2D(xy, colors=[self.colors[i]], radii=[-1.5]), static=True, strict=True)
             rec.log(f"{entity}/now", rr.Points2D.from_fields(colors=[[255, 255, 255]], radii=[-5.0]), static=True, strict=True)
-            rec.send_columns(f"{entity}/now", indexes=[rr.TimeColumn(TIMELINE, duration=durations(t))],
-                             columns=rr.Points2D.columns(positions=xy), strict=True)
+            for a in range(0, len(t), OPERATING_PIECE):  # in pieces, each written out before the next: rerun's
+                piece = slice(a, a + OPERATING_PIECE)     # queue would otherwise hold them all (50 MB at 2.5 h)
+                rec.send_columns(f"{entity}/now", indexes=[rr.TimeColumn(TIMELINE, duration=durations(t[piece]))],
+                                 columns=rr.Points2D.columns(positions=xy[piece]), strict=True)
+                rec.flush()
         self._operating.clear()
 
     def pair_colors(self) -> np.ndarray:
