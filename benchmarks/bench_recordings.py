@@ -22,7 +22,8 @@ Variants: ``study`` (statistics and torques, no files), ``display`` (both record
 name (``study-h``, ``display-h``) leaves the torques out: H, its statistics and its series
 only, what ``analyze`` ran before it computed torques. Before each, the files of the
 one before are deleted and written back (``os.sync``). Sizes are also given per hour of
-trajectory (they are proportional to its length). ``--repeat R`` runs the variants R times,
+trajectory (they are proportional to its length), and the peak RSS beyond the trajectory's
+own arrays (t, q, qd, qdd), which should not grow with its length. ``--repeat R`` runs the variants R times,
 in turn, and ends with each variant's median ratio and range: on a shared machine one run's
 ratio moves by 10-20 % (the disk's speed, what the other hyperthread runs).
 """
@@ -160,8 +161,9 @@ def run_variant(variant: str, hours: float, rate: float, out: Path) -> dict:
     sizes = {p.name: p.stat().st_size for p in (mcap, rrd) if p is not None}
     loop = min(pin_loop_seconds(robot, trajectory.q), first_loop)
     save, save_size = np_save_seconds(robot, trajectory, out)
+    arrays = sum(a.nbytes for a in (trajectory.t, trajectory.q, trajectory.qd, trajectory.qdd)) / 2**20
     return {"variant": variant, "samples": samples, "wall_s": wall, "peak_rss_mb": peak, "cpu_s": cpu,
-            "sizes": sizes, "pin_loop_s": loop, "np_save_s": save, "np_save_bytes": save_size}
+            "sizes": sizes, "pin_loop_s": loop, "np_save_s": save, "np_save_bytes": save_size, "arrays_mb": arrays}
 
 
 def main() -> None:
@@ -218,8 +220,9 @@ def print_result(variant: str, result: dict, rate: float) -> None:
           f"{result['wall_s'] / result['np_save_s']:8.2f}x {result['cpu_s']:6.1f}s {result['peak_rss_mb']:7.0f}MB  {sizes}",
           flush=True)
     print(f"{'':<9} references: pin.crba loop {result['pin_loop_s']:.1f} s "
-          f"({result['samples'] / result['pin_loop_s'] / 1e6:.2f} M samples/s), np.save {result['np_save_s']:.1f} s",
-          flush=True)
+          f"({result['samples'] / result['pin_loop_s'] / 1e6:.2f} M samples/s), np.save {result['np_save_s']:.1f} s; "
+          f"peak RSS beyond the trajectory's arrays ({result['arrays_mb']:.0f} MB): "
+          f"{result['peak_rss_mb'] - result['arrays_mb']:.0f} MB", flush=True)
 
 
 if __name__ == "__main__":
