@@ -44,8 +44,8 @@ CHUNK_BYTES = 8 << 20  # uncompressed bytes per MCAP chunk, at most
 NS = 1_000_000_000
 # zstd level of the display layout, measured on its chunks (with the torques) here (ratio, MB/s on one thread):
 # -3 1.69 at 650-900, -7 1.60 at 1030-1050, -6 1.46, -8 1.36 at 1630, -10 1.34, +1 1.81 at 340. -7 takes 0.4-0.6 s
-# less CPU per hour than -3 for 33 MB more (0.71 GB/h), and the study with both recordings 3 % less wall time
-# (benchmarks/bench_recordings.py, alternated runs)
+# less CPU per hour than -3 for 33 MB more (0.71 GB/h), and the study with both recordings about 3 % less wall time
+# (analyze's calls on the bench's hour, three alternated pairs)
 DISPLAY_ZSTD_LEVEL = -7
 
 

@@ -9,7 +9,7 @@ one chunk, whatever the trajectory length), on the duration timeline :data:`TIME
 * ``/matrix/<frame>/row_<i>``: row i of the matrix in each recorded frame, series
   ``h_i_1 ... h_i_n``; ``/matrix/<frame>/heatmap``: the matrix as a tensor.
 * ``/coupling``: the normalised couplings ``k_i_j`` (link-side H); the Overview shows the
-  four largest of them (the blueprint, sent when the study ends, makes only they visible).
+  four largest of them (the blueprint, sent when the study ends, makes only those visible).
 * ``/coupling_matrix``: ``|k_ij|`` as a tensor on the fixed range 0..1; ``/colour_scale/...``:
   the heatmaps' colour-scale bars.
 * ``/robot``: the robot in 3D (:mod:`inertia_study.io.writers.rerun_robot`).
@@ -639,7 +639,7 @@ def dashboard(robot: Robot, frames: Sequence[str], largest: Sequence[str], pairs
 
     The Overview draws the effective inertia of the ``small_axes`` (wrist axes, typically)
     in a panel of their own, so that each panel's y axis fits its axes, and the ``largest``
-    of the couplings (``/coupling`` with only they visible: nothing is kept or sent again for
+    of the couplings (``/coupling`` with only those visible: nothing is kept or sent again for
     them, so the writer's memory does not grow with the trajectory). The Matrix tab has the
     row panels, the heatmap of the matrix and of ``|k_ij|`` (fixed scale 0..1), each with
     its colour scale; the 3D view leaves out the ``hidden`` entity paths.
