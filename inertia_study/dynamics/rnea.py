@@ -28,20 +28,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from inertia_study.dynamics.backends.batched import (
-    axis_rotation_cs,
-    chain_structure,
-    crba_sample,
-    crba_scratch,
-    sincos,
-    unrelated_pairs,
-)
+from inertia_study.dynamics.backends.batched import axis_rotation_cs, chain_structure, sincos, unrelated_pairs
 from inertia_study.dynamics.backends.chain import Chain
+from inertia_study.dynamics.lanes import GENERIC, PRISMATIC, inertia_and_bias_lanes
 
 BLOCK = 256  # samples per parallel task; scratch arrays are allocated once per block
-
-
-GENERIC, PRISMATIC = 3, -1  # joint kinds beside 0, 1, 2: revolute about the joint frame's x, y, z
 
 
 @njit(cache=True, inline="always")
@@ -83,28 +74,18 @@ def _to_parent(prot, Q, j, kind, c, s, x0, x1, x2):
 
 @njit(cache=True, parallel=True, nogil=True)
 def _rnea_batch(parent, kinds, axis, prot, ptra, mass, lever, inertia, q, qd, qdd, H, gravity,
-                wrench, path, wrench_point, diagonal, coupling, coriolis, gravity_out, external, total_out,
-                with_inertia, prismatic, unrelated, reflected, perm, along):
-    """The torque parts of every sample given its H; with ``with_inertia``, H is computed first, into ``H``.
-
-    With ``with_inertia`` each sample's H is the batched CRBA's (:func:`~inertia_study.dynamics.backends.batched.crba_sample`,
-    fixed base) plus ``reflected`` on its diagonal, the rotors as
-    :func:`~inertia_study.dynamics.inertia.inertia_function` adds them: the cosines, sines and
-    rotations are taken once for both algorithms, and the sample's H is used while it is in the cache.
-    """
+                wrench, path, wrench_point, diagonal, coupling, coriolis, gravity_out, external, total_out):
+    """The torque parts of every sample given its H ``(T, n, n)``."""
     n = parent.shape[0]
     T = q.shape[0]
     blocks = (T + BLOCK - 1) // BLOCK
     for b in prange(blocks):
-        R, Pw, Sv, Sw, M, Hm, Ib, A = crba_scratch(n)  # the CRBA's scratch (backends/batched.py)
-        no_lever = np.zeros(3)
-        no_inertia = np.zeros((3, 3))
         W = np.zeros((n + 1, 3))  # angular velocity of joint j's frame at j + 1, in that frame; 0 is the base
         Al = np.zeros((n + 1, 3))  # its angular acceleration (velocity products only)
         Ac = np.zeros((n + 1, 3))  # the linear acceleration of its origin
         G = np.zeros((n + 1, 3))  # the base's acceleration -g0 that stands for gravity
         C = np.empty((n, 2))  # cos, sin of each revolute joint
-        Qm = np.zeros((n, 3, 3))  # rotation of a joint about a general axis (of every revolute joint with_inertia)
+        Qm = np.zeros((n, 3, 3))  # rotation of a joint about a general axis
         P = np.empty((n, 3))  # the joint frame's origin in its parent's frame
         F = np.empty((n, 3))  # force and moment (about the joint frame's origin) the subtree needs
         N = np.empty((n, 3))
@@ -118,13 +99,8 @@ def _rnea_batch(parent, kinds, axis, prot, ptra, mass, lever, inertia, q, qd, qd
                 else:
                     s, c = sincos(q[t, j])
                     C[j, 0], C[j, 1] = c, s
-                    if with_inertia or kinds[j] == GENERIC:
+                    if kinds[j] == GENERIC:
                         axis_rotation_cs(axis[j], c, s, Qm[j])
-            if with_inertia:
-                crba_sample(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrelated, q[t], Qm, H[t], R, Pw,
-                            Sv, Sw, M, Hm, Ib, A, 0.0, no_lever, no_inertia, False, perm, along)
-                for j in range(n):
-                    H[t, j, j] += reflected[j]
             for j in range(n):
                 p = parent[j] + 1
                 w = j + 1
@@ -292,8 +268,7 @@ def bias_terms(chain: Chain, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, H: 
                 np.ascontiguousarray(qdd, dtype=np.float64), H, np.asarray(gravity, dtype=np.float64),
                 np.zeros(6) if wrench is None else np.asarray(wrench, dtype=np.float64), path,
                 np.asarray(wrench_point, dtype=np.float64),
-                out["diagonal"], out["coupling"], out["coriolis"], out["gravity"], out["external"], out["total"],
-                False, c.prismatic, np.zeros((0, 2), dtype=np.int64), np.zeros(c.n), *chain_structure(c, general=True))
+                out["diagonal"], out["coupling"], out["coriolis"], out["gravity"], out["external"], out["total"])
 
 
 def inertia_and_bias_terms(chain: Chain, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, *, reflected: np.ndarray,
@@ -307,18 +282,20 @@ def inertia_and_bias_terms(chain: Chain, q: np.ndarray, qd: np.ndarray, qdd: np.
     ``(n,)`` (the rotors, link side) on its diagonal, as
     :func:`~inertia_study.dynamics.inertia.inertia_function` gives it, and the torque parts are
     :func:`bias_terms`' of that H: the same numbers as the two routes one after the other (the
-    same operations in the same order), with the kinematics' cosines and sines taken once.
-    ``unrelated``, ``structure``: :func:`~inertia_study.dynamics.backends.batched.unrelated_pairs`
+    same operations in the same order), with the kinematics' cosines and sines taken once, for
+    :data:`~inertia_study.dynamics.lanes.LANES` samples at a time in vector instructions
+    (:mod:`inertia_study.dynamics.lanes`). ``unrelated``, ``structure``: :func:`~inertia_study.dynamics.backends.batched.unrelated_pairs`
     and :func:`~inertia_study.dynamics.backends.batched.chain_structure` of the chain, when the
     caller keeps them.
     """
     c = chain
     path = chain_path(c, -1 if wrench is None else int(wrench_joint))
-    _rnea_batch(c.parent, joint_kinds(c) if kinds is None else kinds, c.axis, c.placement_rotation, c.placement_translation,
-                c.mass, c.lever, c.inertia, np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(qd, dtype=np.float64),
-                np.ascontiguousarray(qdd, dtype=np.float64), H, np.asarray(gravity, dtype=np.float64),
-                np.zeros(6) if wrench is None else np.asarray(wrench, dtype=np.float64), path,
-                np.asarray(wrench_point, dtype=np.float64),
-                out["diagonal"], out["coupling"], out["coriolis"], out["gravity"], out["external"], out["total"],
-                True, c.prismatic, unrelated_pairs(c.parent) if unrelated is None else unrelated,
-                np.asarray(reflected, dtype=np.float64), *(chain_structure(c) if structure is None else structure))
+    inertia_and_bias_lanes(
+        c.parent, joint_kinds(c) if kinds is None else kinds, c.axis, c.placement_rotation, c.placement_translation,
+        c.mass, c.lever, c.inertia, np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(qd, dtype=np.float64),
+        np.ascontiguousarray(qdd, dtype=np.float64), H, np.asarray(gravity, dtype=np.float64),
+        np.zeros(6) if wrench is None else np.asarray(wrench, dtype=np.float64), path,
+        np.asarray(wrench_point, dtype=np.float64),
+        out["diagonal"], out["coupling"], out["coriolis"], out["gravity"], out["external"], out["total"], c.prismatic,
+        unrelated_pairs(c.parent) if unrelated is None else unrelated, np.asarray(reflected, dtype=np.float64),
+        *(chain_structure(c) if structure is None else structure))
