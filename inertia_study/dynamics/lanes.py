@@ -19,10 +19,9 @@ What lets the loops vectorise:
   (:class:`_NoAlias`), so the compiler needs no run-time overlap checks;
 * rows are indexed from 0 within a view, so no index can be negative (numba's wrap-around of
   negative indices would make the addresses non-affine);
-* a revolute joint about its frame's x, y or z axis (the usual kinds) picks a copy of a step
-  with the kind a constant, so its loops hold no branch (the other kinds, an axis off the
-  frame's or a prismatic joint, share one copy that branches; each copy adds to the first
-  compilation, about 5 s);
+* the joint's kind (revolute about its frame's x, y or z, about another axis, prismatic)
+  picks a version of the Newton-Euler steps compiled for that kind (``literally``), so their
+  loops hold no branch;
 * ``LANES`` = 32: with 8 or 16 the compiler unrolls each loop completely before it vectorises
   and then leaves the products scalar (measured on a 3 x 3 rotation product: 8 and 16 lanes as
   fast as the scalar code, 32 lanes 3.3x faster).
@@ -34,7 +33,7 @@ not stored. Fixed base only (the floating base keeps the scalar CRBA).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import literally, njit, prange
 from numba.core.compiler import CompilerBase, DefaultPassBuilder
 
 from inertia_study.dynamics.backends.batched import sincos
@@ -57,6 +56,7 @@ class _NoAlias(CompilerBase):
 
 
 def _step(function):
+    """A step compiled on its own (not inlined by numba, whose inlining copies the IR: the first compilation took twice as long)."""
     return njit(pipeline_class=_NoAlias, cache=True, nogil=True)(function)
 
 
@@ -117,7 +117,7 @@ def _rotation(axis, j, C, S, Q):
         Q[8 * L + ln] = c + k * z * z
 
 
-@njit(cache=True, inline="always")
+@_step
 def _crba_joint(prismatic, axis, prot, ptra, mass, lever, inertia, perm, along, j, qj, Qr, Rp, Pp, Rw, Pw, Sv, Sw, Hm,
                 Ib, A, U):
     """Joint j's step of :func:`~inertia_study.dynamics.backends.batched.crba_sample`'s forward loop.
@@ -251,9 +251,11 @@ def _inertia_element(Sv, Sw, LK, out):
                    + Sw[ln] * LK[3 * L + ln] + Sw[L + ln] * LK[4 * L + ln] + Sw[2 * L + ln] * LK[5 * L + ln])
 
 
-@njit(cache=True, inline="always")
+@_step
 def _forward_body(kind, axis, prot, ptra, mass, lever, inertia, j, qj, rate, C, S, Q, Wp, Alp, Acp, Gp, Ww, Alw, Acw, Gw,
                   Pj, F, N, Fg, Ng):
+    """:func:`_forward` for one ``kind``, a compile-time constant."""
+    literally(kind)
     u0, u1, u2 = axis[j, 0], axis[j, 1], axis[j, 2]
     m = mass[j]
     l0, l1, l2 = lever[j, 0], lever[j, 1], lever[j, 2]
@@ -312,11 +314,7 @@ def _forward_body(kind, axis, prot, ptra, mass, lever, inertia, j, qj, rate, C, 
 @njit(cache=True, inline="always")
 def _forward(kind, axis, prot, ptra, mass, lever, inertia, j, qj, rate, C, S, Q, Wp, Alp, Acp, Gp, Ww, Alw, Acw, Gw, Pj,
              F, N, Fg, Ng):
-    """Joint j's step of the Newton-Euler forward loop: its frame's motion from its parent's, its body's force and moment.
-
-    A copy of the step for each revolute kind 0, 1, 2 (the kind a constant in it); one more for
-    the other kinds, which branch on the kind inside the loop.
-    """
+    """Joint j's step of the Newton-Euler forward loop: its frame's motion from its parent's, its body's force and moment."""
     if kind == 2:
         _forward_body(2, axis, prot, ptra, mass, lever, inertia, j, qj, rate, C, S, Q, Wp, Alp, Acp, Gp, Ww, Alw, Acw, Gw,
                       Pj, F, N, Fg, Ng)
@@ -326,13 +324,18 @@ def _forward(kind, axis, prot, ptra, mass, lever, inertia, j, qj, rate, C, S, Q,
     elif kind == 0:
         _forward_body(0, axis, prot, ptra, mass, lever, inertia, j, qj, rate, C, S, Q, Wp, Alp, Acp, Gp, Ww, Alw, Acw, Gw,
                       Pj, F, N, Fg, Ng)
+    elif kind == GENERIC:
+        _forward_body(GENERIC, axis, prot, ptra, mass, lever, inertia, j, qj, rate, C, S, Q, Wp, Alp, Acp, Gp, Ww, Alw,
+                      Acw, Gw, Pj, F, N, Fg, Ng)
     else:
-        _forward_body(kind, axis, prot, ptra, mass, lever, inertia, j, qj, rate, C, S, Q, Wp, Alp, Acp, Gp, Ww, Alw, Acw,
-                      Gw, Pj, F, N, Fg, Ng)
+        _forward_body(PRISMATIC, axis, prot, ptra, mass, lever, inertia, j, qj, rate, C, S, Q, Wp, Alp, Acp, Gp, Ww, Alw,
+                      Acw, Gw, Pj, F, N, Fg, Ng)
 
 
-@njit(cache=True, inline="always")
+@_step
 def _backward_body(kind, prot, j, C, S, Q, Pj, F, N, Fp, Np):
+    """:func:`_backward` for one ``kind``, a compile-time constant."""
+    literally(kind)
     for ln in range(L):
         c, s = C[ln], S[ln]
         r0, r1, r2 = Pj[ln], Pj[L + ln], Pj[2 * L + ln]
@@ -348,15 +351,17 @@ def _backward_body(kind, prot, j, C, S, Q, Pj, F, N, Fp, Np):
 
 @njit(cache=True, inline="always")
 def _backward(kind, prot, j, C, S, Q, Pj, F, N, Fp, Np):
-    """A force ``F`` and moment ``N`` of joint j's frame added to its parent's (``Fp``, ``Np``); copies as in :func:`_forward`."""
+    """A force ``F`` and moment ``N`` of joint j's frame added to its parent's (``Fp``, ``Np``)."""
     if kind == 2:
         _backward_body(2, prot, j, C, S, Q, Pj, F, N, Fp, Np)
     elif kind == 1:
         _backward_body(1, prot, j, C, S, Q, Pj, F, N, Fp, Np)
     elif kind == 0:
         _backward_body(0, prot, j, C, S, Q, Pj, F, N, Fp, Np)
+    elif kind == GENERIC:
+        _backward_body(GENERIC, prot, j, C, S, Q, Pj, F, N, Fp, Np)
     else:
-        _backward_body(kind, prot, j, C, S, Q, Pj, F, N, Fp, Np)
+        _backward_body(PRISMATIC, prot, j, C, S, Q, Pj, F, N, Fp, Np)
 
 
 @njit(cache=True, inline="always")
