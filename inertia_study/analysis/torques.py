@@ -305,9 +305,13 @@ class TorqueSink:
 
 def study_torques(robot: Robot, trajectory: Trajectory, *, loads: Loads | None = None, method: str = DEFAULT_METHOD,
                   chunk_size: int = CHUNK_SIZE) -> TorqueStats:
-    """Torque statistics along ``trajectory`` (computes H itself; see :class:`TorqueSink` to share it)."""
+    """Torque statistics along ``trajectory``; H computed with them in one pass where the method allows.
+
+    See :class:`TorqueSink` to share H with other sinks.
+    """
     sink = TorqueSink(robot, trajectory, loads)
-    for samples, H in iter_inertia(robot, trajectory.q, method=method, chunk_size=chunk_size):
+    chunks = sink.inertia_chunks(slice(0, trajectory.samples), method=method, chunk_size=chunk_size)
+    for samples, H in chunks or iter_inertia(robot, trajectory.q, method=method, chunk_size=chunk_size):
         sink(samples, H)
     return sink.result()
 
