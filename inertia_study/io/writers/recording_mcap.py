@@ -42,11 +42,12 @@ CHUNK_SECONDS = 1.0  # trajectory time per MCAP chunk, at most
 DISPLAY_CHUNK_SECONDS = 4.0  # the same in the display layout: about 1 MB of messages, a quarter of the calls
 CHUNK_BYTES = 8 << 20  # uncompressed bytes per MCAP chunk, at most
 NS = 1_000_000_000
-# zstd level of the display layout, measured on its chunks (with the torques) here (ratio, MB/s on one thread):
-# -3 1.69 at 650-900, -7 1.60 at 1030-1050, -6 1.46, -8 1.36 at 1630, -10 1.34, +1 1.81 at 340. -7 takes 0.4-0.6 s
-# less CPU per hour than -3 for 33 MB more (0.71 GB/h), and the study with both recordings about 3 % less wall time
-# (analyze's calls on the bench's hour, three alternated pairs)
-DISPLAY_ZSTD_LEVEL = -7
+# zstd level of the display layout, measured on its chunks (with the torques) here (ratio, GB/s on one thread):
+# UR5 -3 1.69 at 0.6-0.9, -7 1.60 at 0.8-1.05, -10 1.34 at 1.65, -15 1.49 at 1.3-1.5, -17 1.34 at 1.9; Panda (9 joints)
+# -7 1.32 at 0.84, -15 1.23 at 1.57. Negative levels are not monotonic on these records (the search's stride meets
+# their period or not). -15 takes about 0.5 CPU-s less per hour of UR5 than -7 for 47 MB more (0.76 GB/h), and the
+# study with both recordings 4 % less wall time (analyze's calls on the bench's hour, six alternated pairs, 5 won)
+DISPLAY_ZSTD_LEVEL = -15
 
 
 def flat_elements(robot: Robot) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
