@@ -503,6 +503,8 @@ def inertia_and_bias_lanes(parent, kinds, axis, prot, ptra, mass, lever, inertia
     rotors' ``reflected`` inertia ``(n,)`` and the CRBA's ``perm``, ``along``
     (:func:`~inertia_study.dynamics.backends.batched.chain_structure`). ``H`` and the outputs
     are filled: the numbers of the CRBA then :func:`~inertia_study.dynamics.rnea.bias_terms`.
+    ``H`` and the six outputs must not overlap one another or the inputs (the steps are
+    compiled ``noalias``).
     """
     n = parent.shape[0]
     T = q.shape[0]
