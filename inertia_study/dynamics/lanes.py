@@ -1,10 +1,9 @@
 """H and the joint torques in one compiled pass, samples side by side in SIMD lanes.
 
-The same algorithms, operations and order of operations as the scalar kernels, one after the
-other: the batched CRBA (:func:`~inertia_study.dynamics.backends.batched.crba_sample`, fixed
-base) with the rotors on the diagonal, then the recursive Newton-Euler terms of
-:mod:`inertia_study.dynamics.rnea` given that H. So the same numbers bit for bit (a test checks
-it on arms, and on trees with prismatic and unaligned joints and a tool wrench), with the
+The batched CRBA's operations in its order (:func:`~inertia_study.dynamics.backends.batched.crba_sample`,
+fixed base), with the rotors on the diagonal, so the same H bit for bit (a test checks it on
+arms, and on trees with prismatic and unaligned joints), then the recursive Newton-Euler terms
+given that H (:mod:`inertia_study.dynamics.rnea`; or given an H computed elsewhere), the
 cosines and sines taken once for both, computed for ``LANES`` samples at once: every
 scalar of one sample (a cosine, a rotation's entry, a body's force) becomes a row of
 ``LANES`` values, one per sample, and every step is a loop over such rows, which the compiler
@@ -62,7 +61,7 @@ def _step(function):
 
 @njit(cache=True, inline="always")
 def _to_child(prot, j, kind, Q, c, s, x0, x1, x2, ln):
-    """``Q^T prot^T x`` in lane ``ln``: :func:`inertia_study.dynamics.rnea._to_child`, ``Q`` joint j's rotation rows."""
+    """``Q^T prot^T x`` in lane ``ln``: a vector of the parent joint's frame in joint j's (``Q`` its rotation rows)."""
     y0 = prot[j, 0, 0] * x0 + prot[j, 1, 0] * x1 + prot[j, 2, 0] * x2
     y1 = prot[j, 0, 1] * x0 + prot[j, 1, 1] * x1 + prot[j, 2, 1] * x2
     y2 = prot[j, 0, 2] * x0 + prot[j, 1, 2] * x1 + prot[j, 2, 2] * x2
@@ -81,7 +80,7 @@ def _to_child(prot, j, kind, Q, c, s, x0, x1, x2, ln):
 
 @njit(cache=True, inline="always")
 def _to_parent(prot, j, kind, Q, c, s, x0, x1, x2, ln):
-    """``prot Q x`` in lane ``ln``: :func:`inertia_study.dynamics.rnea._to_parent`."""
+    """``prot Q x`` in lane ``ln``: a vector of joint j's frame in its parent's."""
     if kind == 2:
         y0, y1, y2 = c * x0 - s * x1, s * x0 + c * x1, x2
     elif kind == 1:
@@ -381,7 +380,7 @@ def _rows(a, i, k):
 @_step
 def _group(parent, kinds, axis, prot, ptra, mass, lever, inertia, q, qd, qdd, H, gravity, wrench, path, wrench_point,
            diagonal, coupling, coriolis, gravity_out, external, total_out, prismatic, unrelated, reflected, perm, along,
-           t0, Ql, QD, QDD, C, S, Qm, R, P, Sv, Sw, Hm, Ib, A, U, LK, Hl, W, Al, Ac, G, Pj, F, N, Fg, Ng, Cor, Grav, Ext,
+           with_inertia, t0, Ql, QD, QDD, C, S, Qm, R, P, Sv, Sw, Hm, Ib, A, U, LK, Hl, W, Al, Ac, G, Pj, F, N, Fg, Ng, Cor, Grav, Ext,
            M):
     """Samples ``t0`` to ``t0 + LANES`` (or the end) of :func:`inertia_and_bias_lanes`, in the task's scratch."""
     n = parent.shape[0]
@@ -402,32 +401,33 @@ def _group(parent, kinds, axis, prot, ptra, mass, lever, inertia, q, qd, qdd, H,
                 s, c = sincos(Ql[j * L + ln])
                 C[j * L + ln], S[j * L + ln] = c, s
             _rotation(axis, j, _rows(C, j, 1), _rows(S, j, 1), _rows(Qm, j, 9))
-    for j in range(n):  # the CRBA (backends/batched.py crba_sample), root to leaves
-        p = parent[j] + 1
-        M[j] = mass[j]
-        _crba_joint(prismatic, axis, prot, ptra, mass, lever, inertia, perm, along, j, _rows(Ql, j, 1),
-                    _rows(Qm, j, 9), _rows(R, p, 9), _rows(P, p, 3), _rows(R, j + 1, 9), _rows(P, j + 1, 3),
-                    _rows(Sv, j, 3), _rows(Sw, j, 3), _rows(Hm, j, 3), _rows(Ib, j, 9), A, U)
-    for j in range(n - 1, -1, -1):  # composite inertias, leaves to root
-        p = parent[j]
-        if p >= 0:
-            M[p] += M[j]
-            _add_rows(_rows(Hm, p, 3), _rows(Hm, j, 3))
-            _add_rows(_rows(Ib, p, 9), _rows(Ib, j, 9))
-    for j in range(n):
-        _composite_force(M[j], _rows(Sv, j, 3), _rows(Sw, j, 3), _rows(Hm, j, 3), _rows(Ib, j, 9), LK)
-        i = j
-        while i >= 0:
-            _inertia_element(_rows(Sv, i, 3), _rows(Sw, i, 3), LK, _rows(Hl, i * n + j, 1))
-            i = parent[i]
-    for k in range(unrelated.shape[0]):  # joints on different branches
-        i, j = unrelated[k, 0], unrelated[k, 1]
-        for ln in range(L):
-            Hl[(i * n + j) * L + ln] = 0.0
-    for j in range(n):  # the rotors
-        rj = reflected[j]
-        for ln in range(L):
-            Hl[(j * n + j) * L + ln] += rj
+    if with_inertia:
+        for j in range(n):  # the CRBA (backends/batched.py crba_sample), root to leaves
+            p = parent[j] + 1
+            M[j] = mass[j]
+            _crba_joint(prismatic, axis, prot, ptra, mass, lever, inertia, perm, along, j, _rows(Ql, j, 1),
+                        _rows(Qm, j, 9), _rows(R, p, 9), _rows(P, p, 3), _rows(R, j + 1, 9), _rows(P, j + 1, 3),
+                        _rows(Sv, j, 3), _rows(Sw, j, 3), _rows(Hm, j, 3), _rows(Ib, j, 9), A, U)
+        for j in range(n - 1, -1, -1):  # composite inertias, leaves to root
+            p = parent[j]
+            if p >= 0:
+                M[p] += M[j]
+                _add_rows(_rows(Hm, p, 3), _rows(Hm, j, 3))
+                _add_rows(_rows(Ib, p, 9), _rows(Ib, j, 9))
+        for j in range(n):
+            _composite_force(M[j], _rows(Sv, j, 3), _rows(Sw, j, 3), _rows(Hm, j, 3), _rows(Ib, j, 9), LK)
+            i = j
+            while i >= 0:
+                _inertia_element(_rows(Sv, i, 3), _rows(Sw, i, 3), LK, _rows(Hl, i * n + j, 1))
+                i = parent[i]
+        for k in range(unrelated.shape[0]):  # joints on different branches
+            i, j = unrelated[k, 0], unrelated[k, 1]
+            for ln in range(L):
+                Hl[(i * n + j) * L + ln] = 0.0
+        for j in range(n):  # the rotors
+            rj = reflected[j]
+            for ln in range(L):
+                Hl[(j * n + j) * L + ln] += rj
     for j in range(n):  # Newton-Euler, root to leaves
         p = parent[j] + 1
         _forward(kinds[j], axis, prot, ptra, mass, lever, inertia, j, _rows(Ql, j, 1), _rows(QD, j, 1),
@@ -476,9 +476,10 @@ def _group(parent, kinds, axis, prot, ptra, mass, lever, inertia, q, qd, qdd, H,
                 n0, n1, n2 = n0 + r1 * f2 - r2 * f1, n1 + r2 * f0 - r0 * f2, n2 + r0 * f1 - r1 * f0
     for ln in range(used):  # out of the lanes: H, and the inertial torque H qdd with its parts
         t = t0 + ln
-        for i in range(n):
-            for j in range(n):
-                H[t, i, j] = Hl[((i * n + j) if i <= j else (j * n + i)) * L + ln]
+        if with_inertia:
+            for i in range(n):
+                for j in range(n):
+                    H[t, i, j] = Hl[((i * n + j) if i <= j else (j * n + i)) * L + ln]
         for i in range(n):
             own = H[t, i, i] * QDD[i * L + ln]
             total = 0.0
@@ -495,16 +496,18 @@ def _group(parent, kinds, axis, prot, ptra, mass, lever, inertia, q, qd, qdd, H,
 @njit(cache=True, parallel=True, nogil=True)
 def inertia_and_bias_lanes(parent, kinds, axis, prot, ptra, mass, lever, inertia, q, qd, qdd, H, gravity, wrench, path,
                            wrench_point, diagonal, coupling, coriolis, gravity_out, external, total_out, prismatic,
-                           unrelated, reflected, perm, along):
-    """H ``(T, n, n)`` with the rotors ``reflected`` and the torque parts ``(T, n)`` of every sample, ``LANES`` at a time.
+                           unrelated, reflected, perm, along, with_inertia):
+    """The torque parts ``(T, n)`` of every sample, ``LANES`` at a time; with ``with_inertia`` H ``(T, n, n)`` first.
 
-    The arguments of :mod:`inertia_study.dynamics.rnea`'s ``_rnea_batch`` (model arrays, ``q``,
-    ``qd``, ``qdd``, loads, outputs), then the chain's ``prismatic``, ``unrelated`` pairs, the
-    rotors' ``reflected`` inertia ``(n,)`` and the CRBA's ``perm``, ``along``
-    (:func:`~inertia_study.dynamics.backends.batched.chain_structure`). ``H`` and the outputs
-    are filled: the numbers of the CRBA then :func:`~inertia_study.dynamics.rnea.bias_terms`.
-    ``H`` and the six outputs must not overlap one another or the inputs (the steps are
-    compiled ``noalias``).
+    Arguments: the chain's arrays (``parent``, :func:`~inertia_study.dynamics.rnea.joint_kinds`,
+    axes, placements, masses, levers, inertias), ``q``, ``qd``, ``qdd`` ``(T, n)``, ``H``, the
+    loads (``gravity``, ``wrench``, the joints ``path`` to the wrench's body and its
+    ``wrench_point``), the six outputs, then ``prismatic``, the ``unrelated`` pairs, the rotors'
+    ``reflected`` inertia ``(n,)`` and the CRBA's ``perm``, ``along``
+    (:func:`~inertia_study.dynamics.backends.batched.chain_structure`). With ``with_inertia``,
+    ``H`` is filled with the CRBA's H plus ``reflected`` on its diagonal; without, ``H`` is
+    given and only read (the last five arguments unused). ``H`` and the six outputs must not
+    overlap one another or the inputs (the steps are compiled ``noalias``).
     """
     n = parent.shape[0]
     T = q.shape[0]
@@ -539,5 +542,5 @@ def inertia_and_bias_lanes(parent, kinds, axis, prot, ptra, mass, lever, inertia
         for g in range(b * GROUPS, min(groups, (b + 1) * GROUPS)):
             _group(parent, kinds, axis, prot, ptra, mass, lever, inertia, q, qd, qdd, H, gravity, wrench, path,
                    wrench_point, diagonal, coupling, coriolis, gravity_out, external, total_out, prismatic, unrelated,
-                   reflected, perm, along, g * L, Ql, QD, QDD, C, S, Qm, R, P, Sv, Sw, Hm, Ib, A, U, LK, Hl, W, Al, Ac, G,
+                   reflected, perm, along, with_inertia, g * L, Ql, QD, QDD, C, S, Qm, R, P, Sv, Sw, Hm, Ib, A, U, LK, Hl, W, Al, Ac, G,
                    Pj, F, N, Fg, Ng, Cor, Grav, Ext, M)
