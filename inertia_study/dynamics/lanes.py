@@ -35,7 +35,7 @@ import numpy as np
 from numba import literally, njit, prange
 from numba.core.compiler import CompilerBase, DefaultPassBuilder
 
-from inertia_study.dynamics.backends.batched import sincos
+from inertia_study.dynamics.backends.batched import other_axes, sincos
 
 LANES = 32  # samples computed side by side
 GROUPS = 8  # groups of LANES samples per parallel task (256 samples, the scalar kernels' block)
@@ -168,10 +168,10 @@ def _crba_joint(prismatic, axis, prot, ptra, mass, lever, inertia, perm, along, 
                 Sw[r * L + ln] = 0.0
                 Sv[r * L + ln] = U[r * L + ln]
     else:
-        if a >= 0:  # Qr is 0 in row a and column a but for Qr[a, a]: only the products that are not 0
-            e, f = (1, 2) if a == 0 else ((0, 2) if a == 1 else (0, 1))
-            for r in range(3):
-                for c in range(3):
+        if a >= 0:  # Qr[a, a] alone in row and column a: the products with the other axes e, f only
+            e, f = other_axes(a)
+            for c in range(3):
+                for r in range(3):
                     if c == a:
                         for ln in range(L):
                             Rw[(3 * r + c) * L + ln] = A[(3 * r + a) * L + ln] * Qr[(3 * a + a) * L + ln]

@@ -101,6 +101,12 @@ def axis_rotation_cs(u, c, s, out):
 
 
 @njit(cache=True, inline="always")
+def other_axes(a):
+    """The two axes besides ``a`` (0, 1 or 2), in order: where a rotation about ``a`` is not 0 or 1 (compiled)."""
+    return (1, 2) if a == 0 else ((0, 2) if a == 1 else (0, 1))
+
+
+@njit(cache=True, inline="always")
 def crba_scratch(n):
     """The scratch of :func:`crba_sample` for ``n`` joints, allocated once per block of samples (compiled).
 
@@ -184,7 +190,7 @@ def crba_sample(parent, prismatic, axis, prot, ptra, mass, lever, inertia, unrel
             Sv[j, 2] = uw2
         else:
             if a >= 0:  # Qr is 0 in row a and column a but for Qr[a, a]: only the products that are not 0
-                e, f = (1, 2) if a == 0 else ((0, 2) if a == 1 else (0, 1))
+                e, f = other_axes(a)
                 for r in range(3):
                     for c in range(3):
                         if c == a:
